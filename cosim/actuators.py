@@ -1,6 +1,10 @@
 """Suspension actuators: physical devices the plant integrates at the physics rate.
 
-Common API: ``reset()``, ``step(dt, command, rel_vel) -> force`` and the attribute ``force`` (N).
+Common API: ``reset()``, ``output(command) -> force`` (N), ``step(dt, command, rel_vel) -> force``,
+the attribute ``force`` (N) and the class flag ``feedthrough``. A plant applies ``output(command)``
+over its next physics step, then calls ``step`` with the strut velocity at the start of that step:
+for the lag and hydraulic actuators the force is a state, so ``output`` is the force now and the
+command acts only through ``step`` (no feedthrough); the ideal actuator's force is the command.
 The force acts between body and wheel, positive pushes the body up and the wheel down;
 ``rel_vel`` (m/s) is the rate of suspension travel, extension positive (``dz_body - dz_wheel``).
 ``command`` is a force demand (N) for :class:`IdealActuator` and :class:`LagActuator` and a valve
@@ -27,12 +31,17 @@ def _clip(value: float, limit: float) -> float:
 class IdealActuator:
     """Force equals the demand, clipped to ``force_limit`` (N)."""
 
+    feedthrough = True
+
     def __init__(self, force_limit: float = math.inf):
         self.force_limit = force_limit
         self.force = 0.0
 
     def reset(self) -> None:
         self.force = 0.0
+
+    def output(self, command: float) -> float:
+        return _clip(command, self.force_limit)
 
     def step(self, dt: float, command: float, rel_vel: float) -> float:
         self.force = _clip(command, self.force_limit)
@@ -41,6 +50,8 @@ class IdealActuator:
 
 class LagActuator:
     """First-order lag ``tau*df/dt = clip(demand) - f``, exact for a demand held over ``dt``."""
+
+    feedthrough = False
 
     def __init__(self, time_constant: float, force_limit: float = math.inf):
         if time_constant <= 0.0:
@@ -53,6 +64,9 @@ class LagActuator:
 
     def reset(self) -> None:
         self.force = 0.0
+
+    def output(self, command: float) -> float:
+        return self.force
 
     def step(self, dt: float, command: float, rel_vel: float) -> float:
         if dt != self._dt:
@@ -125,6 +139,8 @@ class HydraulicActuator:
     within ``P_s``.
     """
 
+    feedthrough = False
+
     def __init__(self, params: HydraulicParams | None = None):
         self.params = params or HydraulicParams()
         if self.params.model not in ("linear", "nonlinear"):
@@ -148,6 +164,9 @@ class HydraulicActuator:
     def reset(self) -> None:
         self.force = 0.0
         self.spool = 0.0
+
+    def output(self, command: float) -> float:
+        return self.force
 
     def _prepare(self, dt: float) -> None:
         """Per-``dt`` coefficients (recomputed only when ``dt`` changes)."""

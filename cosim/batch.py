@@ -7,9 +7,11 @@ a block of exchanges per car at a time. Each car keeps the semantics of ``cosim.
 record is bit-identical to running it alone; a diverged car stops, the others go on. All cars
 share one exchange grid: the same exchange interval and duration (physics timesteps may differ).
 
-Threads pay off only where the plant holds the GIL little: ``MujocoPlant.advance`` makes four
-short ``mj_*`` calls per physics step with Python in between, and on 2 cores two threads
-stepping it ran slower than one (the same four calls alone: 1.77x). ``bench_batch`` measures it.
+Threads pay off only where the plant holds the GIL little: MuJoCo releases it inside each
+``mj_*`` call, and every release hands it over to the other thread, which then sleeps until it
+is back. ``MujocoPlant.advance`` therefore makes one ``mj_step`` per physics step (and
+``measure`` one ``mj_forward`` per exchange) with a few microseconds of Python around it.
+``bench_batch`` measures the throughput.
 """
 
 from __future__ import annotations
@@ -19,74 +21,13 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, wait
 
-import numpy as np
-
 from cosim import run, scenario
 from cosim.errors import SimulationDiverged
-from cosim.loop import Interrupted, Record, bind, interruptible, physical_bounds
-from cosim.loop import _out_of_bounds as out_of_bounds
-
-
-class _Car:
-    """One car's master-loop state: ``exchange(k)`` is one pass of ``cosim.loop.run``'s loop."""
-
-    def __init__(self, sim: run.Simulation):
-        plant, controller, s = sim.plant, sim.controller, sim.scenario.sim
-        self.plant, self.controller, self.interval = plant, controller, s.interval
-        self.n_sub = round(s.interval / plant.dt)
-        self.n_exchanges = round(s.duration / s.interval)
-        self.delay = s.delay_intervals
-        owner = type(controller).__name__
-        self.meas_idx = bind(
-            controller.measurements, plant.measurement_names, "measurements", owner
-        )
-        self.cmd_idx = bind(controller.commands, plant.command_names, "commands", owner)
-        n = self.n_exchanges + 1
-        self.rec = Record(
-            time=np.arange(n) * s.interval,
-            measurements=np.full((n, len(plant.measurement_names)), np.nan),
-            measurement_names=plant.measurement_names,
-            commands=np.zeros((n, len(plant.command_names))),
-            command_names=plant.command_names,
-            monitor=np.zeros((n, len(controller.monitor_names))),
-            monitor_names=controller.monitor_names,
-        )
-        self.noise = np.zeros((n, len(self.meas_idx)))
-        for j, name in enumerate(controller.measurements):
-            std = s.sensor_noise.get(name, 0.0)
-            if std:
-                self.noise[:, j] = np.random.default_rng([s.seed, j]).normal(0.0, std, n)
-        self.command = np.zeros(len(plant.command_names))
-        self.bounds = physical_bounds(plant.measurement_names)
-        self.magnitude = np.zeros(len(self.bounds))
-        self.within = np.zeros(len(self.bounds), dtype=bool)
-        self.k = 0
-
-    def reset(self) -> None:
-        self.plant.reset()
-        self.controller.reset()
-
-    def exchange(self, k: int) -> None:
-        """Measure, check, control and record exchange ``k``; then hold and advance (k < n)."""
-        self.k = k
-        rec, meas, interval = self.rec, self.rec.measurements, self.interval
-        self.plant.measure(meas[k])
-        np.less_equal(np.abs(meas[k], out=self.magnitude), self.bounds, out=self.within)
-        if not self.within.all():  # NaN and Inf fail the comparison too
-            cause = out_of_bounds(meas[k], self.bounds, self.plant.measurement_names)
-            raise SimulationDiverged(k * interval, cause)
-        seen = meas[max(k - self.delay, 0), self.meas_idx] + self.noise[k]
-        self.command[self.cmd_idx] = self.controller.step(k * interval, seen.tolist(), interval)
-        rec.commands[k] = self.command
-        rec.monitor[k] = self.controller.monitor
-        rec.n = k + 1
-        if k < self.n_exchanges:
-            self.plant.apply(self.command)
-            self.plant.advance(self.n_sub)
+from cosim.loop import Interrupted, Master, Record, interruptible
 
 
 def _run_group(
-    cars: list[_Car], n_exchanges: int, block: int, stop: threading.Event, start: float
+    cars: list[Master], n_exchanges: int, block: int, stop: threading.Event, start: float
 ) -> None:
     """Step ``cars`` ``block`` exchanges at a time each until done or ``stop`` is set."""
     active = list(cars)
@@ -98,11 +39,12 @@ def _run_group(
                 for k in range(k0, min(k0 + block, n_exchanges + 1)):
                     car.exchange(k)
             except SimulationDiverged as exc:
-                car.rec.status, car.rec.cause, car.rec.stop_time = "diverged", exc.cause, exc.time
-                car.rec.loop_wall_time_s = time.perf_counter() - start
-        active = [car for car in active if car.rec.status == "ok"]
+                rec = car.record
+                rec.status, rec.cause, rec.stop_time = "diverged", exc.cause, exc.time
+                rec.loop_wall_time_s = time.perf_counter() - start
+        active = [car for car in active if car.record.status == "ok"]
     for car in active:
-        car.rec.loop_wall_time_s = time.perf_counter() - start
+        car.record.loop_wall_time_s = time.perf_counter() - start
 
 
 def run_batch(sims: list[run.Simulation], threads: int = 2, block: int = 50) -> list[Record]:
@@ -129,7 +71,7 @@ def run_batch(sims: list[run.Simulation], threads: int = 2, block: int = 50) -> 
                 f"a batch needs one exchange grid: car {i} has exchange interval {s.interval} s "
                 f"and duration {s.duration} s, car 0 {first.interval} s and {first.duration} s"
             )
-    cars = [_Car(sim) for sim in sims]
+    cars = [run.master(sim) for sim in sims]
     for car in cars:
         car.reset()
     n_exchanges = cars[0].n_exchanges
@@ -148,14 +90,14 @@ def run_batch(sims: list[run.Simulation], threads: int = 2, block: int = 50) -> 
             wait(futures)
             elapsed = time.perf_counter() - start
             for car in cars:
-                if car.rec.status == "ok" and car.rec.n < n_exchanges + 1:
-                    rec = car.rec
+                rec = car.record
+                if rec.status == "ok" and rec.n < n_exchanges + 1:
                     rec.status, rec.cause = "interrupted", str(exc)
                     rec.stop_time, rec.loop_wall_time_s = car.k * car.interval, elapsed
                     rec.extra["signal"] = exc.signum
         finally:
             stop.set()  # a worker that raised stops the others
-    return [car.rec for car in cars]
+    return [car.record for car in cars]
 
 
 def _multibody_batch(n: int, seconds: float) -> list[run.Simulation]:

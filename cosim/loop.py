@@ -122,6 +122,87 @@ def bind(names: tuple[str, ...], available: tuple[str, ...], what: str, owner: s
     return np.array([available.index(n) for n in names], dtype=int)
 
 
+class Master:
+    """One co-simulation's master-loop state; ``exchange(k)`` is one communication step.
+
+    Exchange k (time ``k * interval``): the plant's measurements into ``record`` row k, the
+    bounds check, the controller on the declared measurements of row ``k - delay_intervals``
+    plus sensor noise, the commands and monitor into row k; then (k < n_exchanges) the commands
+    are held while the plant advances one interval.
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        controller: Controller,
+        duration: float,
+        interval: float,
+        delay_intervals: int = 0,
+        sensor_noise: dict[str, float] | None = None,
+        seed: int = 0,
+    ):
+        self.plant, self.controller, self.interval = plant, controller, interval
+        self.n_sub = round(interval / plant.dt)
+        self.n_exchanges = round(duration / interval)
+        self.delay = delay_intervals
+        owner = type(controller).__name__
+        self.meas_idx = bind(
+            controller.measurements, plant.measurement_names, "measurements", owner
+        )
+        self.cmd_idx = bind(controller.commands, plant.command_names, "commands", owner)
+        n = self.n_exchanges + 1
+        self.record = Record(
+            time=np.arange(n) * interval,
+            measurements=np.full((n, len(plant.measurement_names)), np.nan),
+            measurement_names=plant.measurement_names,
+            commands=np.zeros((n, len(plant.command_names))),
+            command_names=plant.command_names,
+            monitor=np.zeros((n, len(controller.monitor_names))),
+            monitor_names=controller.monitor_names,
+        )
+        self.noise = None
+        for j, name in enumerate(controller.measurements):
+            std = (sensor_noise or {}).get(name, 0.0)
+            if std:
+                if self.noise is None:
+                    self.noise = np.zeros((n, len(self.meas_idx)))
+                self.noise[:, j] = np.random.default_rng([seed, j]).normal(0.0, std, n)
+        self.command = np.zeros(len(plant.command_names))
+        self.bounds = physical_bounds(plant.measurement_names)
+        self._magnitude = np.zeros(len(self.bounds))
+        self._within = np.zeros(len(self.bounds), dtype=bool)
+        self._seen = np.zeros(len(self.meas_idx))
+        self.k = 0
+
+    def reset(self) -> None:
+        self.plant.reset()
+        self.controller.reset()
+
+    def exchange(self, k: int) -> None:
+        self.k = k
+        rec, plant = self.record, self.plant
+        row = rec.measurements[k]
+        plant.measure(row)
+        np.less_equal(np.abs(row, out=self._magnitude), self.bounds, out=self._within)
+        if not self._within.all():  # NaN and Inf fail the comparison too
+            cause = _out_of_bounds(row, self.bounds, plant.measurement_names)
+            raise SimulationDiverged(k * self.interval, cause)
+        seen = self._seen
+        np.take(rec.measurements[k - self.delay if k > self.delay else 0], self.meas_idx, out=seen)
+        if self.noise is not None:
+            seen += self.noise[k]
+        command = self.command
+        command[self.cmd_idx] = self.controller.step(
+            k * self.interval, seen.tolist(), self.interval
+        )
+        rec.commands[k] = command
+        rec.monitor[k] = self.controller.monitor
+        rec.n = k + 1
+        if k < self.n_exchanges:
+            plant.apply(command)
+            plant.advance(self.n_sub)
+
+
 def run(
     plant: Plant,
     controller: Controller,
@@ -133,58 +214,26 @@ def run(
     progress=None,
 ) -> Record:
     """Co-simulate ``duration`` seconds; returns the record (status ok/diverged/interrupted)."""
-    n_sub = round(interval / plant.dt)
-    n_exchanges = round(duration / interval)
-    owner = type(controller).__name__
-    meas_idx = bind(controller.measurements, plant.measurement_names, "measurements", owner)
-    cmd_idx = bind(controller.commands, plant.command_names, "commands", owner)
+    master = Master(plant, controller, duration, interval, delay_intervals, sensor_noise, seed)
+    return drive(master, progress)
 
-    rec = Record(
-        time=np.arange(n_exchanges + 1) * interval,
-        measurements=np.full((n_exchanges + 1, len(plant.measurement_names)), np.nan),
-        measurement_names=plant.measurement_names,
-        commands=np.zeros((n_exchanges + 1, len(plant.command_names))),
-        command_names=plant.command_names,
-        monitor=np.zeros((n_exchanges + 1, len(controller.monitor_names))),
-        monitor_names=controller.monitor_names,
-    )
-    noise = np.zeros((n_exchanges + 1, len(meas_idx)))
-    for j, name in enumerate(controller.measurements):
-        std = (sensor_noise or {}).get(name, 0.0)
-        if std:
-            noise[:, j] = np.random.default_rng([seed, j]).normal(0.0, std, n_exchanges + 1)
-    command = np.zeros(len(plant.command_names))
-    meas = rec.measurements
-    bounds = physical_bounds(plant.measurement_names)
-    magnitude = np.zeros(len(bounds))
-    within = np.zeros(len(bounds), dtype=bool)
-    plant.reset()
-    controller.reset()
+
+def drive(master: Master, progress=None) -> Record:
+    """Run ``master`` from reset to its last exchange, a divergence or an interrupt."""
+    rec, n_exchanges = master.record, master.n_exchanges
+    master.reset()
     start = time.perf_counter()
     k = 0
     try:
         with interruptible():
             for k in range(n_exchanges + 1):
-                plant.measure(meas[k])
-                np.less_equal(np.abs(meas[k], out=magnitude), bounds, out=within)
-                if not within.all():  # NaN and Inf fail the comparison too
-                    cause = _out_of_bounds(meas[k], bounds, plant.measurement_names)
-                    raise SimulationDiverged(k * interval, cause)
-                seen = meas[max(k - delay_intervals, 0), meas_idx] + noise[k]
-                command[cmd_idx] = controller.step(k * interval, seen.tolist(), interval)
-                rec.commands[k] = command
-                rec.monitor[k] = controller.monitor
-                rec.n = k + 1
-                if k == n_exchanges:
-                    break
-                plant.apply(command)
-                plant.advance(n_sub)
+                master.exchange(k)
                 if progress is not None and k % 256 == 0:
                     progress(k / n_exchanges)
     except SimulationDiverged as exc:
         rec.status, rec.cause, rec.stop_time = "diverged", exc.cause, exc.time
     except Interrupted as exc:
-        rec.status, rec.cause, rec.stop_time = "interrupted", str(exc), k * interval
+        rec.status, rec.cause, rec.stop_time = "interrupted", str(exc), k * master.interval
         rec.extra["signal"] = exc.signum
     rec.loop_wall_time_s = time.perf_counter() - start
     return rec

@@ -19,8 +19,7 @@ from controllers.registry import build_controller
 from cosim import outputs, roads
 from cosim.actuators import actuator_from_config
 from cosim.errors import InputError
-from cosim.loop import Record
-from cosim.loop import run as run_loop
+from cosim.loop import Master, Record, drive
 from cosim.metrics import ride_metrics
 from cosim.params import MODEL_ACCEPTS, ParameterSet, load_params, resolve_params_path
 from cosim.plants.base import PlantInputs
@@ -191,9 +190,10 @@ def build(
     return Simulation(scenario, params, corners, inputs, plant, controller, ctx, road, files)
 
 
-def execute(sim: Simulation, progress=None) -> Record:
+def master(sim: Simulation) -> Master:
+    """The master loop of ``sim`` with its scenario's exchange settings."""
     s = sim.scenario.sim
-    return run_loop(
+    return Master(
         sim.plant,
         sim.controller,
         s.duration,
@@ -201,8 +201,11 @@ def execute(sim: Simulation, progress=None) -> Record:
         delay_intervals=s.delay_intervals,
         sensor_noise=s.sensor_noise,
         seed=s.seed,
-        progress=progress,
     )
+
+
+def execute(sim: Simulation, progress=None) -> Record:
+    return drive(master(sim), progress)
 
 
 #: plant signals always written to timeseries.parquet (when the plant has them)

@@ -1,8 +1,9 @@
 """The linear twin as a plant: a ZOH-discretised state space stepped at the physics rate.
 
-Each physics step: the actuators integrate their command against the current strut velocity,
-then ``x <- Ad x + Bd u`` with ``u = (road, road_rate, actuator forces, body moments)`` held over
-the step (zero-order hold, the same sampling the MuJoCo rig's posts see).
+Each physics step: ``x <- Ad x + Bd u`` with ``u = (road, road_rate, actuator outputs, body
+moments)`` held over the step (zero-order hold, the same sampling the MuJoCo rig's posts see),
+then each actuator integrates its command against the strut velocity at the step's start: the
+order of ``cosim.plants.mujoco``, so both engines apply the same actuator forces.
 """
 
 from __future__ import annotations
@@ -80,6 +81,8 @@ class LinearPlant:
             self._u[col] = series[k]
 
     def measure(self, out: np.ndarray) -> None:
+        for i, act in enumerate(self.actuators):
+            self._u[self._force_cols[i]] = act.output(self._commands[i])
         n = len(self.twin.outputs)
         np.dot(self.twin.c, self._x, out=out[:n])
         out[:n] += self.twin.d @ self._u
@@ -96,9 +99,11 @@ class LinearPlant:
         last = len(self.inputs.time) - 1
         for _ in range(n_steps):
             if self.actuators:
+                for i, act in enumerate(self.actuators):
+                    self._u[self._force_cols[i]] = act.output(self._commands[i])
                 rel_vel = (self._vel_c @ self._x + self._vel_d @ self._u).tolist()
                 for i, act in enumerate(self.actuators):
-                    self._u[self._force_cols[i]] = act.step(dt, self._commands[i], rel_vel[i])
+                    act.step(dt, self._commands[i], rel_vel[i])
             self._x = ad @ self._x + bd @ self._u
             self.step_index += 1
             self._load_inputs(min(self.step_index, last))

@@ -1,12 +1,15 @@
 """``MujocoPlant``: the Plant protocol on a MuJoCo model (lumped or multibody).
 
-One physics step ``k`` (state x_k, inputs u_k) runs: road/mocap inputs of step k, the position
-and velocity stages, each actuator object stepped with its held command and the strut extension
-rate (``data.actuator_velocity``) into ``data.ctrl``, the acceleration stage, then the chosen
-integrator. ``measure`` needs accelerations at the *current* state (after RK4 ``data.qacc`` is a
-blend of the stages), so it runs ``mj_forward`` once when the state has moved; the next step then
-reuses that position/velocity work and recomputes only the acceleration stage. Sensors are
-skipped inside ``advance``.
+One physics step ``k`` (state x_k, inputs u_k) runs: road/mocap inputs of step k, each actuator's
+``output`` (its force over the step: the held command for an ideal actuator, the force state of
+a lag or hydraulic one) into ``data.ctrl``, ``mj_step`` (sensors disabled), then each actuator's
+``step`` with the strut extension rate at x_k (``data.actuator_velocity``, still from the step's
+velocity stage). ``measure`` needs accelerations at the *current* state (after RK4 ``data.qacc``
+is a blend of the stages), so it runs ``mj_forward`` once when the state has moved, with the
+actuator outputs of the commands held so far (an accelerometer sampled just before the new
+command: exact for actuators without feedthrough). The interval's first step then reuses that
+forward pass and only integrates, or, if a new command changed ``data.ctrl`` (an ideal
+actuator), first recomputes the acceleration stage.
 
 Divergence (checked after each ``advance``): non-finite ``qpos``/``qvel``, a new MuJoCo warning,
 a loop-closure violation above ``CLOSURE_LIMIT_M`` or a tire penetration above
@@ -39,6 +42,7 @@ INTEGRATE = {
     "rk4": lambda m, d: mujoco.mj_RungeKutta(m, d, 4),
 }
 _STAGE_VEL = mujoco.mjtStage.mjSTAGE_VEL
+_NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
 class MujocoPlant:
@@ -70,6 +74,7 @@ class MujocoPlant:
         self._integrate = INTEGRATE[integrator]
         self._actuators = actuators
         self._commands = [0.0] * len(actuators)
+        self._outputs = [0.0] * len(actuators)  # in data.ctrl since the last forward pass
         self._n_steps = len(inputs.time)
         self._fresh = False
         self._warning_numbers = self.data.warning.number  # a live view of MjData's counters
@@ -83,6 +88,7 @@ class MujocoPlant:
         for act in self._actuators:
             act.reset()
         self._commands = [0.0] * len(self._actuators)
+        self._outputs = [0.0] * len(self._actuators)
         self.data.ctrl[:] = 0.0
         self.step_index = 0
         self.closure_violation_max_m = 0.0
@@ -91,11 +97,12 @@ class MujocoPlant:
         self._n_poses = 0
 
     def apply(self, commands: np.ndarray) -> None:
-        self._commands = [float(c) for c in commands]
+        self._commands = commands.tolist()
 
     def measure(self, out: np.ndarray) -> None:
         if not self._fresh:
             self._set_inputs(min(self.step_index, self._n_steps - 1))
+            self._set_outputs()
             mujoco.mj_forward(self.model, self.data)
             self._fresh = True
         n = self._n_model_measurements
@@ -123,21 +130,39 @@ class MujocoPlant:
         strut = tuple(corner_signal("strut_vel", k) for k in keys)
         self.measurement_names = tuple(self.measurement_names) + strut
 
+    def _set_outputs(self) -> bool:
+        """Write each actuator's output for its held command into ``data.ctrl``; True if any
+        changed since the last call."""
+        outputs = [act.output(c) for act, c in zip(self._actuators, self._commands, strict=True)]
+        if outputs == self._outputs:
+            return False
+        self._outputs = outputs
+        self.data.ctrl[: len(outputs)] = outputs
+        return True
+
     def advance(self, n_steps: int) -> None:
         m, d, dt = self.model, self.data, self.dt
-        ctrl, rel_vel = d.ctrl, d.actuator_velocity
-        stepped = list(enumerate(zip(self._actuators, self._commands, strict=True)))
-        for _ in range(n_steps):
-            if not self._fresh:
-                self._set_inputs(self.step_index)
-                mujoco.mj_fwdPosition(m, d)
-                mujoco.mj_fwdVelocity(m, d)
-            for i, (act, command) in stepped:
-                ctrl[i] = act.step(dt, command, rel_vel[i])
-            mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 1)
-            self._integrate(m, d)
-            self._fresh = False
-            self.step_index += 1
+        n = len(self._actuators)
+        stepped = list(zip(self._actuators, self._commands, strict=True))
+        m.opt.disableflags |= _NO_SENSORS  # sensors are read only by measure
+        try:
+            for _ in range(n_steps):
+                if self._fresh:  # measure's forward pass is valid for this state
+                    if self._set_outputs():
+                        mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 1)
+                    self._integrate(m, d)
+                    self._fresh = False
+                else:
+                    self._set_inputs(self.step_index)
+                    self._set_outputs()
+                    mujoco.mj_step(m, d)
+                for (act, command), rel_vel in zip(
+                    stepped, d.actuator_velocity[:n].tolist(), strict=True
+                ):
+                    act.step(dt, command, rel_vel)
+                self.step_index += 1
+        finally:
+            m.opt.disableflags &= ~_NO_SENSORS
         self._check()
 
     # -- hooks ----------------------------------------------------------------------------
@@ -150,29 +175,26 @@ class MujocoPlant:
     def _measure(self, out: np.ndarray) -> None:
         raise NotImplementedError
 
-    def _closure_violation(self) -> float:
-        return 0.0
-
-    def _max_penetration(self) -> float:
-        return 0.0
+    def _constraint_errors(self) -> tuple[float, float]:
+        """Largest loop-closure violation and tire penetration (m) of the last step."""
+        return 0.0, 0.0
 
     # -- divergence -----------------------------------------------------------------------
     def _check(self) -> None:
-        d = self.data
+        """Non-finite states surface as MuJoCo's bad-qpos/qvel/qacc warnings (``mj_step``
+        checks them) or as non-finite measurements (the master's bounds check)."""
         time = self.step_index * self.dt
-        if not math.isfinite(d.qpos.sum() + d.qvel.sum()):  # one NaN/Inf anywhere spoils the sum
-            raise SimulationDiverged(time, "non-finite qpos/qvel")
-        warnings = int(self._warning_numbers.sum())
+        numbers = self._warning_numbers.tolist()
+        warnings = sum(numbers)
         if warnings > self.warning_count:
-            numbers = self._warning_numbers
-            names = [mujoco.mjtWarning(i).name for i in range(len(numbers)) if numbers[i]]
+            names = [mujoco.mjtWarning(i).name for i, n in enumerate(numbers) if n]
             self.warning_count = warnings
             raise SimulationDiverged(time, f"MuJoCo warning {', '.join(names)}")
-        violation = self._closure_violation()
-        self.closure_violation_max_m = max(self.closure_violation_max_m, violation)
+        violation, penetration = self._constraint_errors()
+        if violation > self.closure_violation_max_m:
+            self.closure_violation_max_m = violation
         if violation > CLOSURE_LIMIT_M:
             raise SimulationDiverged(time, f"loop-closure violation {violation * 1e3:.2f} mm")
-        penetration = self._max_penetration()
         if penetration > PENETRATION_LIMIT_M:
             raise SimulationDiverged(time, f"tire penetration {penetration * 1e3:.1f} mm")
 
@@ -406,6 +428,7 @@ class MultibodyPlant(MujocoPlant):
         self._pad_pos, self._pad_quat = self.data.mocap_pos, self.data.mocap_quat
         self._road_now = [0.0] * 4
         self._rig_road = np.asarray(inputs.road, dtype=float)
+        self._rig_road_rows = self._rig_road.tolist()
         self._wheel_bodies = [
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{c}") for c in mb.CORNERS
         ]
@@ -428,7 +451,7 @@ class MultibodyPlant(MujocoPlant):
         m.dof_damping[:6] = damping
         self._static_qpos = d.qpos.copy()
         mujoco.mj_forward(m, d)
-        self._closure_rows = mb.equality_rows(m, d)
+        self._closure_rows = mb.equality_rows(m, d).tolist()
         self.static_tire_load = {
             c: float(d.sensordata[self._sensor(f"tire_force_{c}")]) for c in mb.CORNERS
         }
@@ -496,16 +519,20 @@ class MultibodyPlant(MujocoPlant):
         self._sel = np.array(sel)
         self._buf = np.zeros(len(sel))
         self._quat_adr = self._sensor("cg_quat")
-        self._mat = np.zeros(9)
         self._i_pitch = self.measurement_names.index("pitch")
         self._i_roll = self.measurement_names.index("roll")
         self._i_road = [self.measurement_names.index(f"road_{c}") for c in mb.CORNERS]
 
     def _pitch_roll(self) -> tuple[float, float]:
+        """Pitch about +y (nose down positive) and roll about +x (right side down positive)
+        from the unit quaternion ``cg_quat`` (w, x, y, z): rotation matrix row 3 is
+        (2(xz - wy), 2(yz + wx), 1 - 2(x^2 + y^2))."""
         adr = self._quat_adr
-        mujoco.mju_quat2Mat(self._mat, self.data.sensordata[adr : adr + 4])
-        r = self._mat  # row-major; pitch about +y is nose down, roll about +x right side down
-        return -float(np.arcsin(r[6])), float(np.arctan2(r[7], r[8]))
+        w, x, y, z = self.data.sensordata[adr : adr + 4].tolist()
+        r20 = 2.0 * (x * z - w * y)
+        r21 = 2.0 * (y * z + w * x)
+        r22 = 1.0 - 2.0 * (x * x + y * y)
+        return -math.asin(max(-1.0, min(1.0, r20))), math.atan2(r21, r22)
 
     def _measure(self, out: np.ndarray) -> None:
         np.take(self.data.sensordata, self._sel, out=self._buf)
@@ -524,9 +551,11 @@ class MultibodyPlant(MujocoPlant):
 
     def _set_inputs(self, k: int) -> None:
         if self.test_mode == "rig":
-            road = self._rig_road[k]
-            self._pad_pos[:, 2] = road - self._half_z
-            self._road_now = road.tolist()
+            road = self._rig_road_rows[k]
+            pads, half = self._pad_pos, self._half_z
+            for i, height in enumerate(road):
+                pads[i, 2] = height - half
+            self._road_now = road
         else:
             self._road_step(k)
 
@@ -610,12 +639,16 @@ class MultibodyPlant(MujocoPlant):
             self._road_now[i] = height
 
     # -- divergence -----------------------------------------------------------------------
-    def _closure_violation(self) -> float:
-        return float(np.abs(self.data.efc_pos[self._closure_rows]).max())
-
-    def _max_penetration(self) -> float:
-        n = self.data.ncon
-        return float(-self.data.contact.dist[:n].min()) if n else 0.0
+    def _constraint_errors(self) -> tuple[float, float]:
+        """From ``efc_pos``: the closure rows (``_closure_rows``, fixed) and the contact rows,
+        which MuJoCo puts after the equality, friction and limit rows (each pyramid edge of a
+        contact has the contact's distance)."""
+        d = self.data
+        efc = d.efc_pos[: d.nefc].tolist()
+        closure = max(abs(efc[i]) for i in self._closure_rows)
+        first_contact = d.ne + d.nf + d.nl
+        penetration = -min(efc[first_contact:]) if len(efc) > first_contact else 0.0
+        return closure, penetration
 
 
 def build_mujoco_plant(
