@@ -10,12 +10,15 @@
   and two threads; sweep parallel efficiency on the local cluster;
 - the linear twin: 10 s at 1 kHz of the 8-state half car (open-loop modal recursion).
 
-``cosim bench [--out FILE]`` prints a table and writes ``bench.json``. Nothing here asserts a time.
+Per-step timings are the best of ``REPEATS`` runs, the two sides of a ratio alternated, so that
+a burst of background load inflates neither side alone. ``cosim bench [--out FILE]`` prints a
+table and writes ``bench.json``. Nothing here asserts a time.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import platform
 import tempfile
 import time
@@ -26,6 +29,8 @@ import numpy as np
 
 from cosim import run, scenario
 from cosim.batch import bench_batch
+
+REPEATS = 3
 
 #: (label, built-in scenario, overrides) of the co-simulation cases
 COSIM_CASES = (
@@ -61,8 +66,10 @@ def cosim_vs_bare(seconds: float) -> list[dict]:
     for label, name, overrides in COSIM_CASES:
         sim = _build(name, overrides, seconds)
         n_steps = len(sim.inputs.time) - 1
-        bare = _bare_step_us(sim, n_steps)
-        cosim = _cosim_step_us(sim)
+        bare = cosim = math.inf
+        for _ in range(REPEATS):
+            bare = min(bare, _bare_step_us(sim, n_steps))
+            cosim = min(cosim, _cosim_step_us(sim))
         rows.append(
             {
                 "case": label,
@@ -79,10 +86,12 @@ def cosim_vs_bare(seconds: float) -> list[dict]:
 
 
 def road_vs_rig(seconds: float) -> dict:
-    rig = _cosim_step_us(_build("multibody-passive-iso-c-50kmh", [], seconds))
-    road = _cosim_step_us(
-        _build("multibody-passive-iso-c-50kmh", ["vehicle.test_mode=road"], seconds)
-    )
+    rig_sim = _build("multibody-passive-iso-c-50kmh", [], seconds)
+    road_sim = _build("multibody-passive-iso-c-50kmh", ["vehicle.test_mode=road"], seconds)
+    rig = road = math.inf
+    for _ in range(REPEATS):
+        rig = min(rig, _cosim_step_us(rig_sim))
+        road = min(road, _cosim_step_us(road_sim))
     return {"rig_step_us": rig, "road_step_us": road, "road_over_rig": road / rig}
 
 

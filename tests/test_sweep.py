@@ -159,11 +159,11 @@ def test_base_relative_to_the_sweep_file(tmp_path):
     assert spec.runs[0].source == (tmp_path / "scen" / "mine.toml").resolve()
 
 
-def test_builtin_example_is_32_runs_of_5_s():
+def test_builtin_example_is_32_runs_of_20_s():
     spec = load_sweep(models_dir() / "sweeps" / "speeds-roads-controllers.toml")
     assert len(spec.runs) == 32
     assert spec.varied == ["drive.speed_kmh", "road.class", "controller.type"]
-    assert {r.scenario.sim.duration for r in spec.runs} == {5.0}
+    assert {r.scenario.sim.duration for r in spec.runs} == {20.0}
 
 
 @pytest.mark.parametrize(
