@@ -28,6 +28,22 @@ def _clip(value: float, limit: float) -> float:
     return -limit if value < -limit else limit if value > limit else value
 
 
+class NoActuator:
+    """A strut without an actuator (a passive car): zero force whatever the command."""
+
+    feedthrough = False
+    force = 0.0
+
+    def reset(self) -> None:
+        """Stateless."""
+
+    def output(self, command: float) -> float:
+        return 0.0
+
+    def step(self, dt: float, command: float, rel_vel: float) -> float:
+        return 0.0
+
+
 class IdealActuator:
     """Force equals the demand, clipped to ``force_limit`` (N)."""
 
@@ -248,15 +264,20 @@ def hydraulic_transfer_function(
     raise ValueError(f"unknown input {input!r} (valve, rel_vel)")
 
 
-def actuator_from_config(cfg: dict) -> IdealActuator | LagActuator | HydraulicActuator:
+def actuator_from_config(
+    cfg: dict,
+) -> NoActuator | IdealActuator | LagActuator | HydraulicActuator:
     """Build an actuator from ``{"kind": ..., ...}``.
 
-    ``"ideal"``: ``force_limit``; ``"lag"``: ``time_constant``, ``force_limit``; ``"hydraulic"``:
-    ``params`` (a TOML path, default ``models/params/hydraulic_actuator.toml``) and any
-    :class:`HydraulicParams` field as an override (e.g. ``model = "nonlinear"``).
+    ``"none"``: no options; ``"ideal"``: ``force_limit``; ``"lag"``: ``time_constant``,
+    ``force_limit``; ``"hydraulic"``: ``params`` (a TOML path, default
+    ``models/params/hydraulic_actuator.toml``) and any :class:`HydraulicParams` field as an
+    override (e.g. ``model = "nonlinear"``).
     """
     options = dict(cfg)
     kind = options.pop("kind", "ideal")
+    if kind == "none":
+        return NoActuator(**options)
     if kind == "ideal":
         return IdealActuator(**options)
     if kind == "lag":
@@ -264,4 +285,4 @@ def actuator_from_config(cfg: dict) -> IdealActuator | LagActuator | HydraulicAc
     if kind == "hydraulic":
         path = options.pop("params", None)
         return HydraulicActuator(HydraulicParams.from_toml(path, **options))
-    raise ValueError(f"unknown actuator kind {kind!r} (ideal, lag, hydraulic)")
+    raise ValueError(f"unknown actuator kind {kind!r} (none, ideal, lag, hydraulic)")

@@ -142,10 +142,10 @@ def build(
     )
     inputs = scenario_inputs if inputs is None else inputs
 
-    # a passive car has no actuator: ideal actuators held at zero force are exactly that
+    # a passive car has no actuator
     passive = scenario.controller.type == "passive"
-    actuator = "ideal" if passive else scenario.actuator.type
-    act_cfg = {"kind": "ideal"} if passive else actuator_config(scenario, source)
+    actuator = "none" if passive else scenario.actuator.type
+    act_cfg = {"kind": "none"} if passive else actuator_config(scenario, source)
     has_seat = twin_model == "full-seat"
     actuated = [*corners, "seat"] if has_seat else list(corners)
     actuators = {c: actuator_from_config(act_cfg) for c in actuated}

@@ -4,12 +4,19 @@ One physics step ``k`` (state x_k, inputs u_k) runs: road/mocap inputs of step k
 ``output`` (its force over the step: the held command for an ideal actuator, the force state of
 a lag or hydraulic one) into ``data.ctrl``, ``mj_step`` (sensors disabled), then each actuator's
 ``step`` with the strut extension rate at x_k (``data.actuator_velocity``, still from the step's
-velocity stage). ``measure`` needs accelerations at the *current* state (after RK4 ``data.qacc``
-is a blend of the stages), so it runs ``mj_forward`` once when the state has moved, with the
-actuator outputs of the commands held so far (an accelerometer sampled just before the new
-command: exact for actuators without feedthrough). The interval's first step then reuses that
-forward pass and only integrates, or, if a new command changed ``data.ctrl`` (an ideal
-actuator), first recomputes the acceleration stage.
+velocity stage).
+
+``measure`` needs the forward pass at the *current* state (sensors, accelerations: after RK4
+``data.qacc`` is a blend of the stages) with the actuator outputs of the commands held so far (an
+accelerometer sampled just before the new command). Two ways, same numbers:
+
+- no actuator has feedthrough (none, lag, hydraulic): the new command cannot change the coming
+  step's forces, so ``measure`` runs that step's ``mj_step`` itself and reads its forward pass
+  (``mj_step`` integrates after computing the sensors and leaves them as they were); the
+  interval then needs only the actuator updates for that step. No extra MuJoCo work;
+- otherwise (ideal actuators): ``measure`` runs ``mj_forward``; the interval's first step reuses
+  it and only integrates, after recomputing the acceleration stage if a new command changed
+  ``data.ctrl``.
 
 Divergence (checked after each ``advance``): non-finite ``qpos``/``qvel``, a new MuJoCo warning,
 a loop-closure violation above ``CLOSURE_LIMIT_M`` or a tire penetration above
@@ -73,6 +80,7 @@ class MujocoPlant:
         self.warning_count = 0
         self._integrate = INTEGRATE[integrator]
         self._actuators = actuators
+        self._step_first = not any(act.feedthrough for act in actuators)
         self._commands = [0.0] * len(actuators)
         self._outputs = [0.0] * len(actuators)  # in data.ctrl since the last forward pass
         self._n_steps = len(inputs.time)
@@ -103,7 +111,10 @@ class MujocoPlant:
         if not self._fresh:
             self._set_inputs(min(self.step_index, self._n_steps - 1))
             self._set_outputs()
-            mujoco.mj_forward(self.model, self.data)
+            if self._step_first:
+                mujoco.mj_step(self.model, self.data)
+            else:
+                mujoco.mj_forward(self.model, self.data)
             self._fresh = True
         n = self._n_model_measurements
         self._measure(out[:n])
@@ -147,10 +158,11 @@ class MujocoPlant:
         m.opt.disableflags |= _NO_SENSORS  # sensors are read only by measure
         try:
             for _ in range(n_steps):
-                if self._fresh:  # measure's forward pass is valid for this state
-                    if self._set_outputs():
-                        mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 1)
-                    self._integrate(m, d)
+                if self._fresh:  # measure's forward pass is this step's
+                    if not self._step_first:  # measure did not integrate
+                        if self._set_outputs():
+                            mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 1)
+                        self._integrate(m, d)
                     self._fresh = False
                 else:
                     self._set_inputs(self.step_index)
