@@ -463,7 +463,10 @@ class MultibodyPlant(MujocoPlant):
         m.dof_damping[:6] = damping
         self._static_qpos = d.qpos.copy()
         mujoco.mj_forward(m, d)
-        self._closure_rows = mb.equality_rows(m, d).tolist()
+        rows = mb.equality_rows(m, d)
+        if not np.array_equal(rows, np.arange(rows[0], rows[-1] + 1)):
+            raise ValueError("the loop-closure constraint rows are not contiguous")
+        self._closure_rows = slice(int(rows[0]), int(rows[-1]) + 1)
         self.static_tire_load = {
             c: float(d.sensordata[self._sensor(f"tire_force_{c}")]) for c in mb.CORNERS
         }
@@ -657,10 +660,11 @@ class MultibodyPlant(MujocoPlant):
         contact has the contact's distance)."""
         d = self.data
         efc = d.efc_pos[: d.nefc].tolist()
-        closure = max(abs(efc[i]) for i in self._closure_rows)
+        closure = efc[self._closure_rows]
+        violation = max(max(closure), -min(closure))
         first_contact = d.ne + d.nf + d.nl
         penetration = -min(efc[first_contact:]) if len(efc) > first_contact else 0.0
-        return closure, penetration
+        return violation, penetration
 
 
 def build_mujoco_plant(
