@@ -83,6 +83,7 @@ def _cmd_sweep(args) -> int:
             keep,
             args.resume,
             progress=not args.quiet,
+            batch=args.batch,
         )
     except SweepInterrupted as exc:
         print(f"sweep interrupted ({exc}); --resume continues it", file=sys.stderr)
@@ -215,6 +216,12 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=int, help="local cluster size (default: one per core)")
     sw.add_argument("--keep", help="per-run artefacts to keep: timeseries")
     sw.add_argument("--resume", action="store_true", help="skip runs already in results.parquet")
+    sw.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        help="runs per task, stepped together on the worker's threads (default 1)",
+    )
     sw.add_argument("--quiet", action="store_true")
     sw.set_defaults(func=_cmd_sweep)
 

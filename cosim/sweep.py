@@ -270,10 +270,51 @@ def _run_one(job: SweepRun, run_dir: str | None) -> dict[str, Any]:
     from cosim import run  # here, not at the top: the client never builds a plant
 
     start = time.perf_counter()
-    row: dict[str, Any] = {"run_id": job.run_id, **job.fields}
     try:
         sim = run.build(job.scenario, job.source)
         record = run.execute(sim)
+    except Exception as exc:
+        return _error_row(job, exc, time.perf_counter() - start)
+    return _row(job, sim, record, run_dir, start)
+
+
+def _run_batch(jobs: list[SweepRun], run_dirs: list[str | None]) -> list[dict[str, Any]]:
+    """``jobs`` (one exchange grid) as one ``cosim.batch.run_batch`` on this worker's threads;
+    a job that fails to build becomes an error row, the others run."""
+    from distributed import get_worker
+
+    from cosim import run
+    from cosim.batch import run_batch
+
+    start = time.perf_counter()
+    rows: list[dict[str, Any] | None] = [None] * len(jobs)
+    built = []
+    for i, job in enumerate(jobs):
+        try:
+            built.append((i, run.build(job.scenario, job.source)))
+        except Exception as exc:
+            rows[i] = _error_row(job, exc, time.perf_counter() - start)
+    try:
+        worker_threads = get_worker().state.nthreads
+    except ValueError:  # not on a worker (called directly)
+        worker_threads = 1
+    records = run_batch([sim for _, sim in built], threads=worker_threads)
+    for (i, sim), record in zip(built, records, strict=True):
+        rows[i] = _row(jobs[i], sim, record, run_dirs[i], start)
+    return rows
+
+
+def _error_row(job: SweepRun, exc: Exception, wall_time_s: float) -> dict[str, Any]:
+    error = f"{type(exc).__name__}: {exc}"
+    row = {"run_id": job.run_id, **job.fields, "status": "error", "error": error}
+    return row | {"wall_time_s": wall_time_s}
+
+
+def _row(job: SweepRun, sim, record, run_dir: str | None, start: float) -> dict[str, Any]:
+    """The results row of a finished run (metrics, or its error); writes ``run_dir`` if given."""
+    from cosim import run
+
+    try:
         if run_dir is None:
             result = run.metrics(sim, record, run.timeseries(sim, record))
         else:
@@ -282,18 +323,27 @@ def _run_one(job: SweepRun, run_dir: str | None) -> dict[str, Any]:
             result = run.write(sim, record, out, start, rrd=False).metrics
             del result["wall_time_s"]
     except Exception as exc:
-        error = f"{type(exc).__name__}: {exc}"
-        return row | {"status": "error", "error": error, "wall_time_s": time.perf_counter() - start}
+        return _error_row(job, exc, time.perf_counter() - start)
     status = result.pop("status")
     error = None
     if status != "ok":
         error = f"{status} at t = {result['stop_time_s']:.6g} s: {result['cause']}"
-    return row | {
+    return {
+        "run_id": job.run_id,
+        **job.fields,
         "status": status,
         "error": error,
         **result,
         "wall_time_s": time.perf_counter() - start,
     }
+
+
+def _batches(jobs: list[SweepRun], size: int) -> list[list[SweepRun]]:
+    """``jobs`` in groups of at most ``size`` sharing an exchange grid (interval, duration)."""
+    groups: dict[tuple[float, float], list[SweepRun]] = {}
+    for job in jobs:
+        groups.setdefault((job.scenario.sim.interval, job.scenario.sim.duration), []).append(job)
+    return [g[i : i + size] for g in groups.values() for i in range(0, len(g), size)]
 
 
 # -- the results table ----------------------------------------------------------------------------
@@ -382,27 +432,40 @@ def _connect(scheduler: str | None, workers: int | None):
     return Client(cluster), cluster
 
 
-def _compute(jobs: list[SweepRun], results: _Results, run_dirs: Path | None, client, bar) -> None:
-    """Submit ``jobs`` and add each row as it arrives; on any exit cancel what is left."""
+def _compute(
+    jobs: list[SweepRun], results: _Results, run_dirs: Path | None, client, bar, batch: int
+) -> None:
+    """Submit ``jobs`` (one task per run, or per ``batch`` runs) and add each row as it arrives;
+    on any exit cancel what is left."""
     from dask.distributed import as_completed
+
+    def run_dir(job: SweepRun) -> str | None:
+        return str(run_dirs / job.run_id) if run_dirs else None
 
     pending = {}
     try:
-        for job in jobs:
-            run_dir = str(run_dirs / job.run_id) if run_dirs else None
-            pending[client.submit(_run_one, job, run_dir, retries=_RETRIES, pure=False)] = job
+        for group in _batches(jobs, batch) if batch > 1 else [[job] for job in jobs]:
+            if batch > 1:
+                dirs = [run_dir(job) for job in group]
+                future = client.submit(_run_batch, group, dirs, retries=_RETRIES, pure=False)
+            else:
+                future = client.submit(
+                    _run_one, group[0], run_dir(group[0]), retries=_RETRIES, pure=False
+                )
+            pending[future] = group
         failed = 0
         for future in as_completed(list(pending), with_results=False):
-            job = pending.pop(future)
+            group = pending.pop(future)
             if future.status == "finished":
-                row = future.result()
+                rows = future.result()
+                rows = rows if isinstance(rows, list) else [rows]
             else:  # e.g. KilledWorker: the task took down every worker it was given
                 exc = future.exception()
-                error = f"{type(exc).__name__}: {exc}"
-                row = {"run_id": job.run_id, **job.fields, "status": "error", "error": error}
-            results.add(row)
-            failed += row["status"] != "ok"
-            bar.update()
+                rows = [_error_row(job, exc, math.nan) for job in group]
+            for row in rows:
+                results.add(row)
+                failed += row["status"] != "ok"
+                bar.update()
             if failed:
                 bar.set_postfix(failed=failed)
     finally:
@@ -418,6 +481,7 @@ def run_sweep(
     keep: Iterable[str] = (),
     resume: bool = False,
     progress: bool = True,
+    batch: int = 1,
 ) -> Path:
     """Run every run of the sweep file ``spec_path`` not yet in ``out_dir``; returns the path of
     ``results.parquet``.
@@ -428,6 +492,10 @@ def run_sweep(
     an existing ``results.parquet`` (without it an existing one is an error). Also writes
     ``<metric>_vs_<x>.png`` when ``guess_plot`` finds a field to plot against. SIGINT/SIGTERM
     cancel the runs left, write the results so far and raise ``SweepInterrupted``.
+    ``batch`` > 1: runs sharing an exchange grid go to the workers ``batch`` at a time and each
+    task steps them together (``cosim.batch``) on its worker's threads: it pays where workers
+    have several threads (one process per machine), not on the default one-process-per-core
+    cluster.
     """
     from tqdm import tqdm
 
@@ -438,6 +506,8 @@ def run_sweep(
             raise InputError(
                 None, "--keep", f"unknown {item!r} (choices: {', '.join(KEEP_CHOICES)})"
             )
+    if batch < 1:
+        raise InputError(None, "--batch", f"must be >= 1, got {batch}")
     if workers is not None and (scheduler is not None or workers < 1):
         reason = "must be >= 1" if scheduler is None else "applies to the local cluster only"
         raise InputError(None, "--workers", reason)
@@ -467,7 +537,7 @@ def run_sweep(
         ):
             client, cluster = _connect(scheduler, workers)
             try:
-                _compute(jobs, results, run_dirs, client, bar)
+                _compute(jobs, results, run_dirs, client, bar, batch)
             finally:
                 results.write()
                 client.close()

@@ -242,6 +242,25 @@ def test_rows_equal_direct_runs_and_kept_run_directories(tmp_path, cluster):
     assert (out / "heave_acc_rms_vs_drive.speed_kmh.png").stat().st_size > 0
 
 
+def test_batched_tasks_give_the_rows_of_single_runs(tmp_path, cluster, count_submits):
+    """Two tasks of two runs each, stepped together on a worker: the same metrics as the runs
+    alone (batched records are bit-identical), plus a run that cannot build as an error row."""
+    addr = cluster.scheduler_address
+    spec_path = _write(tmp_path, FOUR_RUNS)
+    one = run_sweep(spec_path, tmp_path / "one", scheduler=addr, progress=False)
+    single = _by_id(read_results(one)[0])
+    count_submits.clear()
+    two = run_sweep(spec_path, tmp_path / "two", scheduler=addr, progress=False, batch=2)
+    batched = read_results(two)[0]
+    assert len(count_submits) == 2
+    assert _by_id(batched) == single
+    bad = _write(tmp_path, f'base = "{BASE}"\n[vary]\nvehicle.params = ["ref_a_half", "nope"]\n')
+    rows = read_results(run_sweep(bad, tmp_path / "bad", scheduler=addr, progress=False, batch=2))[
+        0
+    ]
+    assert sorted(r["status"] for r in rows) == ["error", "ok"]
+
+
 def test_failed_runs_are_rows_beside_the_good_ones(tmp_path, cluster):
     spec_path = _write(
         tmp_path,
