@@ -4,9 +4,12 @@ What ``compare`` runs and writes into ``out_dir``:
 
 - **time histories**: the scenario with ``sim.engine = "mujoco"`` and with ``"linear"`` (same
   road, speed and controller, both through ``cosim.run.build``/``execute``); for the multibody
-  car the twin is the 7-DOF full car of the same set's ``[vehicle]`` table (the wheel-centre
-  rates, masses and dampers the multibody car is calibrated to). Per signal: RMS error, RMS error
-  over the twin's RMS, max abs error, correlation, ``max|mujoco| / max|twin|``;
+  car the twin is the 7-DOF full car derived from its K&C (``multibody_twin``): the set's
+  ``[vehicle]`` table with, per axle, the K&C wheel rate at design height as spring rate and the
+  inertial effective unsprung mass (``m^T M m`` of the unit-rise travel mode, chassis fixed) as
+  unsprung mass; the controller is the one the scenario builds (an LQR keeps its gain). Per
+  signal: RMS error, RMS error over the twin's RMS, max abs error, correlation,
+  ``max|mujoco| / max|twin|``;
 - **frequency responses** of the passive car on the four-post rig (controller and actuators left
   out: the twin's analytic response is open loop): one random road (Gaussian white noise,
   4th-order Butterworth low-pass at ``FRF_CUTOFF_HZ``, faded in over ``FRF_FADE_S``, scaled to a
@@ -23,11 +26,19 @@ What ``compare`` runs and writes into ``out_dir``:
   group ``wheel_<c>`` of all joints of corner c: arms, upright/knuckle, strut, wheel). The wheel
   groups of an axle form one class (left and right hop at one frequency and mix), and within a
   class the twin's modes (``cosim.modes``) are paired in frequency order with the FD modes of
-  highest energy fraction; linkage and constraint modes never dominate a class and drop out;
+  highest energy fraction; linkage and constraint modes never dominate a class and drop out.
+  For the multibody car the modes are also matched to the ``[vehicle]``-table twin
+  (``modes_vehicle_table_twin``: the errors before the K&C mapping);
+- **LQR designs** (``lqr``, when the scenario's controller is an LQR): the gain designed on the
+  hand-derived twin against the gain designed on the MuJoCo linearisation (``controllers.lqr``:
+  as it is for a lumped model; reduced to the measured twin states and refined to static output
+  feedback for the multibody car), same weights: both gains, closed-loop eigenvalues on the
+  design models and on the full linearisation, and the scenario on the MuJoCo plant with each
+  gain and passive (heave/pitch/roll acceleration RMS, travel, tire load, force);
 - **amplitude sweep** (``amplitudes``): the time-history comparison with the road (and road rate)
   scaled by each factor, rel RMS error of ``heave_acc`` and the lowest tire-load ratio
   ``min (static + dynamic)/static`` (0 = a tire lifts off);
-- ``compare.json``, PNG figures and ``report.md``.
+- ``compare.json``, PNG figures, ``report.md`` (and ``linearization.npz`` with an LQR).
 """
 
 from __future__ import annotations
@@ -35,6 +46,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import matplotlib
 
@@ -44,6 +56,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy import signal  # noqa: E402
 
+from controllers import lqr  # noqa: E402
 from controllers.base import corner_signal  # noqa: E402
 from controllers.passive import Passive  # noqa: E402
 from cosim.kinematics import run_kinematics  # noqa: E402
@@ -52,10 +65,20 @@ from cosim.loop import run as run_loop  # noqa: E402
 from cosim.metrics import psd, rms  # noqa: E402
 from cosim.mjcf import multibody as mb  # noqa: E402
 from cosim.modes import modes as twin_modes  # noqa: E402
+from cosim.params import ParameterSet, classify  # noqa: E402
 from cosim.plants.base import PlantInputs  # noqa: E402
+from cosim.plants.linear import LinearPlant  # noqa: E402
 from cosim.run import Simulation, build, execute, timeseries  # noqa: E402
-from cosim.scenario import Scenario, load  # noqa: E402
-from cosim.twin import GRAVITY, LumpedModel, corners_of, discretize, state_space  # noqa: E402
+from cosim.run import metrics as run_metrics  # noqa: E402
+from cosim.scenario import Controller, Scenario, load  # noqa: E402
+from cosim.twin import (  # noqa: E402
+    GRAVITY,
+    LumpedModel,
+    build_lumped,
+    corners_of,
+    discretize,
+    state_space,
+)
 
 FRF_PERIOD_S = 8.0  # one period of the road, rounded to a power of two of samples
 FRF_PERIODS = 3  # periods averaged (after one more that is left out)
@@ -103,9 +126,22 @@ def scenario_pair(name_or_path: str, overrides=()) -> tuple[Scenario, Scenario, 
 
 
 def with_inputs(sim: Simulation, inputs: PlantInputs, source: Path | None) -> Simulation:
-    """``sim``'s scenario rebuilt on the four-post rig with its plant driven by ``inputs``."""
+    """``sim``'s scenario rebuilt on the four-post rig with its plant driven by ``inputs`` (a
+    linear plant keeps ``sim``'s twin)."""
     vehicle = sim.scenario.vehicle.model_copy(update={"test_mode": "rig"})
-    return build(sim.scenario.model_copy(update={"vehicle": vehicle}), source, inputs=inputs)
+    rebuilt = build(sim.scenario.model_copy(update={"vehicle": vehicle}), source, inputs=inputs)
+    if isinstance(sim.plant, LinearPlant):
+        rebuilt = on_twin(rebuilt, sim.plant.lumped)
+    return rebuilt
+
+
+def on_twin(sim: Simulation, lumped: LumpedModel) -> Simulation:
+    """``sim`` (a linear-engine build) with its plant replaced by ``lumped``'s twin (same inputs,
+    actuators, command names and controller)."""
+    plant = sim.plant
+    actuators = dict(zip(plant.actuated, plant.actuators, strict=True))
+    twin_plant = LinearPlant(lumped, sim.inputs, plant.dt, actuators, plant.command_names)
+    return dataclasses.replace(sim, plant=twin_plant)
 
 
 def scaled(inputs: PlantInputs, factor: float) -> PlantInputs:
@@ -289,11 +325,7 @@ def dof_groups(scenario: Scenario, lin: Linearization) -> dict[str, list[int]]:
     return groups
 
 
-def mode_class(group: str) -> str:
-    """Matching class of a twin DOF or FD group: an axle's wheels form one class."""
-    if group.startswith("wheel_"):
-        return "wheel_" + {"f": "front", "r": "rear"}.get(group[6:7], "")
-    return group
+mode_class = lqr.mode_class
 
 
 def fd_modes(lin: Linearization, groups: dict[str, list[int]]) -> list[dict]:
@@ -356,11 +388,11 @@ def match_modes(lumped: LumpedModel, found: list[dict]) -> list[dict]:
 
 
 # -- multibody K&C against the twin's mapping ----------------------------------------------------
-def multibody_mapping(sim: Simulation, out_dir: Path) -> dict:
+def multibody_mapping(params: ParameterSet, out_dir: Path) -> dict:
     """Measured wheel-centre rates and motion ratios (``run_kinematics``) and the effective
     unsprung masses (gravitational: the strut calibration's weight / g; inertial: ``m^T M m``
-    of the unit-rise travel mode, chassis fixed) against the ``[vehicle]`` values the twin uses."""
-    params = sim.params
+    of the unit-rise travel mode, chassis fixed) against the ``[vehicle]`` values; ``twin_*``
+    are the values the twin uses (``multibody_twin``: the K&C rate and the inertial mass)."""
     summary = run_kinematics(params.path, out_dir / "kinematics")
     spec = mb.multibody_mjcf(
         params, timestep=1e-3, integrator="implicitfast", test_mode="kinematics"
@@ -375,19 +407,170 @@ def multibody_mapping(sim: Simulation, out_dir: Path) -> dict:
         mode, _ = mb.travel_mode(model, data, c)
         target = params[f"spring_rate_{axle}"]
         measured = summary[f"wheel_rate_{axle}_Npm"]
+        inertial = float(mode @ mass @ mode)
         result[axle] = {
             "wheel_rate_Npm": measured,
-            "twin_wheel_rate_Npm": target,
+            "twin_wheel_rate_Npm": measured,
+            "vehicle_table_wheel_rate_Npm": target,
             "wheel_rate_rel_error": measured / target - 1.0,
             "motion_ratio": summary[f"motion_ratio_{axle}"],
-            "unsprung_mass_gravity_kg": sim.plant.spec.struts[c].unsprung_weight / GRAVITY,
-            "unsprung_mass_inertial_kg": float(mode @ mass @ mode),
-            "twin_unsprung_mass_kg": params[f"unsprung_mass_{axle}"],
+            "unsprung_mass_gravity_kg": spec.struts[c].unsprung_weight / GRAVITY,
+            "unsprung_mass_inertial_kg": inertial,
+            "twin_unsprung_mass_kg": inertial,
+            "vehicle_table_unsprung_mass_kg": params[f"unsprung_mass_{axle}"],
             "tire_damping_Nspm": params.tables["multibody"]["tire"]["damping"],
             "twin_tire_damping_Nspm": params.values.get(
                 f"tire_damping_{axle}", params.values.get("tire_damping", 0.0)
             ),
         }
+    return result
+
+
+def multibody_twin(params: ParameterSet, mapping: dict) -> LumpedModel:
+    """The twin of the multibody car: the 7-DOF full car of the set's ``[vehicle]`` table with,
+    per axle, ``spring_rate_<axle>`` = the K&C wheel rate at design height and
+    ``unsprung_mass_<axle>`` = the inertial effective unsprung mass (``multibody_mapping``);
+    sprung mass, inertias, dampers, tire rates and geometry stay the table's."""
+    values = dict(params.values)
+    for axle, m in mapping.items():
+        values[f"spring_rate_{axle}"] = m["twin_wheel_rate_Npm"]
+        values[f"unsprung_mass_{axle}"] = m["twin_unsprung_mass_kg"]
+    mapped = ParameterSet(f"{params.name} (K&C twin)", params.path, classify(values), values)
+    return build_lumped(mapped, "full")
+
+
+# -- LQR designed on the MuJoCo plant against LQR designed on the twin ---------------------------
+#: |lambda| (1/s) below which an eigenvalue is the chassis surge drift of the rig car (rolling
+#: wheels on the pads: no force holds the car's x position), left out of stability margins
+DRIFT_RATE = 0.01
+LQR_DESIGN_KEYS = ("model_file", "linearize")
+
+
+def _closed_loop_summary(a_cl: np.ndarray, mass: np.ndarray, groups: dict) -> dict:
+    """Stability margin and underdamped modes (``fd_modes``) of a closed-loop matrix."""
+    lam = np.linalg.eigvals(a_cl)
+    moving = lam[np.abs(lam) >= DRIFT_RATE]
+    return {
+        "max_real_part": float(moving.real.max()),
+        "stable": bool(moving.real.max() < 0.0),
+        "n_drift": int(len(lam) - len(moving)),
+        "modes": fd_modes(SimpleNamespace(a=a_cl, mass=mass), groups),
+    }
+
+
+def _named(sys) -> SimpleNamespace:
+    return SimpleNamespace(
+        a=np.asarray(sys.A),
+        b=np.asarray(sys.B),
+        c=np.asarray(sys.C),
+        d=np.asarray(sys.D),
+        inputs=tuple(sys.input_labels),
+        outputs=tuple(sys.output_labels),
+    )
+
+
+def _lqr_run_metrics(sim: Simulation) -> dict:
+    record = execute(sim)
+    cols = timeseries(sim, record)
+    m = run_metrics(sim, record, cols)
+    out = {"status": m["status"]}
+    out |= {k: m.get(k) for k in ("heave_acc_rms", "pitch_acc_rms", "roll_acc_rms")}
+    for key in ("susp_travel_rms", "tire_load_ratio_rms", "act_force_rms"):
+        values = [m.get(corner_signal(key, c)) for c in sim.corners]
+        out[f"{key}_mean"] = float(np.mean(values)) if None not in values else 0.0
+        out |= {corner_signal(key, c): v for c, v in zip(sim.corners, values, strict=True)}
+    return out
+
+
+def lqr_comparison(
+    scenario: Scenario, source: Path | None, sim: Simulation, lin: Linearization, out_dir: Path
+) -> dict:
+    """LQR designed on the MuJoCo linearisation ``lin`` (``controllers.lqr``: reduced to the
+    measured twin states and refined to static output feedback on a multibody car) against the
+    LQR designed on the hand-derived twin the controller sees (``sim.context.twin``), same
+    weights: gains, closed-loop eigenvalues (design models and the full linearisation) and the
+    scenario run on the MuJoCo plant with each gain and passive. The linearisation is written
+    to ``linearization.npz`` (the multibody-designed run reads it as its ``model_file``)."""
+    options = scenario.controller.options()
+    if "schedule_spring_rates" in options:
+        return {"skipped": "gain-scheduled LQR: the comparison is for one gain"}
+    ctx = sim.context
+    twin = ctx.twin
+    base = {k: v for k, v in options.items() if k not in LQR_DESIGN_KEYS}
+    weights = lqr.design_weights({k: v for k, v in base.items() if k != "pid"}, ctx)
+    gain_twin = lqr.design_gain(twin, **weights)
+    design = lqr.design_on_linearisation(lin, twin, **weights)
+    gain_plant = design.gain
+    nv = lin.mass.shape[0]
+    full_groups = dof_groups(scenario, lin)
+    twin_groups = {d: [i] for i, d in enumerate(twin.dofs)}
+    twin_ss = _named(state_space(twin))
+    closed = {
+        "twin_gain_on_twin": _closed_loop_summary(
+            lqr.closed_loop(twin_ss, gain_twin, twin), twin.mass, twin_groups
+        ),
+        "twin_gain_on_linearisation": _closed_loop_summary(
+            lqr.closed_loop(lin, gain_twin, twin), lin.mass, full_groups
+        ),
+        "mujoco_gain_on_linearisation": _closed_loop_summary(
+            lqr.closed_loop(lin, gain_plant, twin), lin.mass, full_groups
+        ),
+    }
+    result: dict = {
+        "weights": {k: v for k, v in weights.items() if v is not None},
+        "states": list(lqr.state_measurements(twin)),
+        "forces": lqr.force_inputs(twin),
+        "gain_twin": gain_twin.tolist(),
+        "gain_mujoco": gain_plant.tolist(),
+        "gain_rel_difference": float(
+            np.linalg.norm(gain_plant - gain_twin) / np.linalg.norm(gain_twin)
+        ),
+        "n_linearisation_states": int(2 * nv),
+    }
+    if design.reduced is not None:
+        reduced = design.reduced
+
+        def mode_rows(modes):
+            return [
+                {
+                    "class": m["class"],
+                    "group": m["group"],
+                    "energy_fraction": m["energy_fraction"],
+                    "undamped_hz": abs(m["eigenvalue"]) / 2 / np.pi,
+                    "damping_ratio": -m["eigenvalue"].real / abs(m["eigenvalue"]),
+                }
+                for m in modes
+            ]
+
+        reduced_ss = _named(reduced.system)
+        closed["mujoco_gain_on_reduced"] = _closed_loop_summary(
+            lqr.closed_loop(reduced_ss, gain_plant, twin), twin.mass, twin_groups
+        )
+        closed["full_state_gain_on_linearisation"] = _closed_loop_summary(
+            lqr.closed_loop(lin, design.full_state_gain, twin), lin.mass, full_groups
+        )
+        result["reduction"] = {
+            "kept": mode_rows(reduced.kept),
+            "unmeasured": mode_rows(reduced.extra),
+            "cond_t": reduced.cond_t,
+            "output_feedback": design.output_feedback,
+        }
+        result["gain_mujoco_full_state"] = design.full_state_gain.tolist()
+    result["closed_loop"] = closed
+    path = out_dir / "linearization.npz"
+    lin.save(path)
+    variants = {
+        "passive": {"type": "passive"},
+        "twin": {"type": "lqr", **base},
+        "mujoco": {"type": "lqr", **base, "model_file": str(path)},
+    }
+    runs = {}
+    for name, cfg in variants.items():
+        controller = Controller.model_validate(cfg)
+        runs[name] = _lqr_run_metrics(
+            build(scenario.model_copy(update={"controller": controller}), source)
+        )
+    result["runs"] = runs
     return result
 
 
@@ -483,6 +666,11 @@ def compare(name_or_path: str, out_dir, overrides=(), amplitudes=None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     nonlinear, linear, source = scenario_pair(name_or_path, overrides)
     sim_mj, sim_tw = build(nonlinear, source), build(linear, source)
+    mapping = None
+    if nonlinear.vehicle.model == "multibody":
+        mapping = multibody_mapping(sim_mj.params, out)
+        vehicle_table_twin = sim_tw.plant.lumped
+        sim_tw = on_twin(sim_tw, multibody_twin(sim_mj.params, mapping))
     cols_mj, status_mj = run_columns(sim_mj)
     cols_tw, status_tw = run_columns(sim_tw)
     n = min(len(cols_mj["time"]), len(cols_tw["time"]))
@@ -515,9 +703,13 @@ def compare(name_or_path: str, out_dir, overrides=(), amplitudes=None) -> dict:
     result["frf"] = frf
     figures.append(plot_frf(curves, out))
     lin = linearize_scenario(nonlinear, source)
-    result["modes"] = match_modes(lumped, fd_modes(lin, dof_groups(nonlinear, lin)))
-    if nonlinear.vehicle.model == "multibody":
-        result["multibody_mapping"] = multibody_mapping(sim_mj, out)
+    found = fd_modes(lin, dof_groups(nonlinear, lin))
+    result["modes"] = match_modes(lumped, found)
+    if mapping is not None:
+        result["multibody_mapping"] = mapping
+        result["modes_vehicle_table_twin"] = match_modes(vehicle_table_twin, found)
+    if nonlinear.controller.type == "lqr":
+        result["lqr"] = lqr_comparison(nonlinear, source, sim_mj, lin, out)
     if amplitudes:
         rows = []
         for factor in amplitudes:
@@ -565,12 +757,24 @@ _MODE_METHOD = (
     "`(A_d - I)/h`), matched to `cosim.modes` of the twin by the DOF group holding most of the "
     "mode's kinetic energy (an axle's wheels form one class) and frequency order."
 )
-_MULTIBODY_TWIN = (
-    "- The twin of the multibody car is the 7-DOF full car of the set's `[vehicle]` table: its "
-    "spring and damper rates are the public wheel-centre rates the multibody struts are "
-    "calibrated to at design height, its unsprung masses the corner totals; it has no "
-    "kinematics and no tire damping."
-)
+
+
+def multibody_twin_statement(mapping: dict) -> str:
+    """The report's sentence on how the multibody car's twin is derived (``multibody_twin``)."""
+    f, b = mapping["front"], mapping["rear"]
+    return (
+        "- The twin of the multibody car is the 7-DOF full car derived from its K&C: per axle "
+        "the wheel-centre spring rate is the K&C wheel rate at design height "
+        f"({f['twin_wheel_rate_Npm']:.0f} / {b['twin_wheel_rate_Npm']:.0f} N/m front / rear) "
+        "and the unsprung mass the effective (inertial) unsprung mass `m^T M m` of the "
+        "unit-rise travel mode, chassis fixed "
+        f"({f['twin_unsprung_mass_kg']:.2f} / {b['twin_unsprung_mass_kg']:.2f} kg, against the "
+        f"`[vehicle]` corner totals {f['vehicle_table_unsprung_mass_kg']:g} / "
+        f"{b['vehicle_table_unsprung_mass_kg']:g} kg); sprung mass, pitch and roll inertia, "
+        "wheel-centre damper rates, tire rates and geometry are the set's `[vehicle]` table. It "
+        "has no kinematics and no tire damping (the multibody tire damper acts on the absolute "
+        "wheel velocity, the pads' velocity is seen by no force)."
+    )
 
 
 def report_markdown(r: dict) -> str:
@@ -587,7 +791,7 @@ def report_markdown(r: dict) -> str:
         f"same timestep; same road, speed and controller (run {status['linear']}).",
     ]
     if r["model"] == "multibody":
-        lines.append(_MULTIBODY_TWIN)
+        lines.append(multibody_twin_statement(r["multibody_mapping"]))
     lines += ["", "## Time histories", ""]
     lines += _table(
         ["signal", "RMS error", "rel RMS error", "max abs error", "correlation", "peak ratio"],
@@ -627,6 +831,10 @@ def report_markdown(r: dict) -> str:
     )
     lines += ["", "![FRF](frf.png)", "", "## Modes", "", _MODE_METHOD, ""]
     rows = []
+    before = r.get("modes_vehicle_table_twin")
+    pending = {}  # per class, the [vehicle]-table twin's rows in frequency order
+    for b in before or []:
+        pending.setdefault(b["class"], []).append(b)
     for m in r["modes"]:
         row = [m["class"], m["twin_dof"], _g(m["twin_hz"]), _g(m["twin_damping_ratio"], 3)]
         if "mujoco_hz" in m:
@@ -635,24 +843,40 @@ def report_markdown(r: dict) -> str:
             row += [_pct(m["rel_error_hz"]), _pct(m["rel_error_damping"])]
         else:
             row += ["not found", "", "", "", ""]
+        if before is not None:
+            b = pending[m["class"]].pop(0) if pending.get(m["class"]) else {"twin_hz": None}
+            row += [_g(b["twin_hz"]), _pct(b["rel_error_hz"]) if "rel_error_hz" in b else ""]
+            row += [_pct(b["rel_error_damping"]) if "rel_error_damping" in b else ""]
         rows.append(row)
     header = ["class", "twin DOF", "twin Hz", "twin zeta", "MuJoCo Hz", "MuJoCo zeta"]
-    lines += _table(header + ["MuJoCo group (energy)", "error Hz", "error zeta"], rows)
+    header += ["MuJoCo group (energy)", "error Hz", "error zeta"]
+    if before is not None:
+        header += ["`[vehicle]`-table twin Hz", "its error Hz", "its error zeta"]
+    lines += _table(header, rows)
+    if before is not None:
+        lines += [
+            "",
+            "Twin: the K&C-derived full car (above); the last three columns are the twin of the "
+            "set's `[vehicle]` table as it is (nominal unsprung masses and rates), for comparison.",
+        ]
     if r["model"] == "multibody":
         lines += ["", "## Multibody car against its twin's parameters", ""]
         rows = []
         for axle, m in r["multibody_mapping"].items():
             rows.append(
-                [axle, f"{m['wheel_rate_Npm']:.0f}", f"{m['twin_wheel_rate_Npm']:.0f}"]
+                [axle, f"{m['wheel_rate_Npm']:.0f}", f"{m['vehicle_table_wheel_rate_Npm']:.0f}"]
                 + [_pct(m["wheel_rate_rel_error"]), f"{m['motion_ratio']:.3f}"]
-                + [f"{m['unsprung_mass_gravity_kg']:.1f} / {m['unsprung_mass_inertial_kg']:.1f}"]
-                + [f"{m['twin_unsprung_mass_kg']:g}"]
+                + [f"{m['unsprung_mass_gravity_kg']:.2f} / {m['unsprung_mass_inertial_kg']:.2f}"]
+                + [f"{m['vehicle_table_unsprung_mass_kg']:g}"]
+                + [f"{m['twin_wheel_rate_Npm']:.0f} N/m, {m['twin_unsprung_mass_kg']:.2f} kg"]
                 + [f"{m['tire_damping_Nspm']:g} / {m['twin_tire_damping_Nspm']:g}"]
             )
-        header = ["axle", "K&C wheel rate (N/m)", "twin (N/m)", "error", "motion ratio"]
-        header += ["unsprung mass gravity / inertial (kg)", "twin (kg)"]
+        header = ["axle", "K&C wheel rate (N/m)", "`[vehicle]` (N/m)", "error", "motion ratio"]
+        header += ["unsprung mass gravity / inertial (kg)", "`[vehicle]` (kg)", "twin uses"]
         lines += _table(header + ["tire damping / twin (N s/m)"], rows)
         lines += ["", "K&C from `cosim.kinematics.run_kinematics` (files under `kinematics/`)."]
+    if "lqr" in r:
+        lines += lqr_report(r["lqr"], r["model"])
     if "amplitudes" in r:
         lines += [
             "",
@@ -672,6 +896,111 @@ def report_markdown(r: dict) -> str:
         lines += ["", "![amplitude sweep](amplitude_sweep.png)"]
     lines += ["", "## Findings", "", *[f"- {s}" for s in findings(r)], ""]
     return "\n".join(lines)
+
+
+def _modes_text(summary: dict, limit_hz: float = 20.0) -> str:
+    modes = [m for m in summary["modes"] if m["undamped_hz"] < limit_hz]
+    return ", ".join(
+        f"{m['undamped_hz']:.3g} Hz / {m['damping_ratio']:.3g} ({m['group']})" for m in modes
+    )
+
+
+_LQR_CLOSED = {
+    "twin_gain_on_twin": "twin gain on the twin (its design model)",
+    "mujoco_gain_on_reduced": "MuJoCo gain on the reduced 7-mode model",
+    "twin_gain_on_linearisation": "twin gain on the full linearisation",
+    "mujoco_gain_on_linearisation": "MuJoCo gain on the full linearisation",
+    "full_state_gain_on_linearisation": "7-mode full-state LQR (before the output-feedback "
+    "refinement) on the full linearisation",
+}
+_LQR_RUN_KEYS = (
+    ("heave_acc_rms", "heave acc RMS (m/s^2)"),
+    ("pitch_acc_rms", "pitch acc RMS (rad/s^2)"),
+    ("roll_acc_rms", "roll acc RMS (rad/s^2)"),
+    ("susp_travel_rms_mean", "travel RMS, corner mean (m)"),
+    ("tire_load_ratio_rms_mean", "dyn. tire load / static, RMS, corner mean"),
+    ("act_force_rms_mean", "actuator force RMS, corner mean (N)"),
+)
+
+
+def lqr_report(q: dict, model: str) -> list[str]:
+    """The report section of ``lqr_comparison``."""
+    lines = ["", "## LQR designed on the MuJoCo plant vs LQR designed on the twin", ""]
+    if "skipped" in q:
+        return lines + [f"Skipped: {q['skipped']}."]
+    lines += [
+        "Same weights (" + ", ".join(f"`{k}`" for k in q["weights"]) + "). *Twin*: "
+        "`design_gain` on the hand-derived twin the controller runs with (the `[vehicle]`-table "
+        f"{'full car' if model == 'multibody' else 'model'}). *MuJoCo*: on the "
+        f"{q['n_linearisation_states']}-state `cosim linearize` model of the plant"
+    ]
+    if "reduction" in q:
+        red = q["reduction"]
+        kept = ", ".join(f"{m['undamped_hz']:.3g} Hz ({m['group']})" for m in red["kept"])
+        extra = ", ".join(f"{m['undamped_hz']:.3g} Hz ({m['group']})" for m in red["unmeasured"])
+        lines[-1] += (
+            f", reduced by modal truncation to its {len(red['kept'])} body and wheel-hop modes "
+            f"({kept}) written in the measured twin states (cond T = {red['cond_t']:.3g}); "
+            "the full-state LQR of that model is then refined to the LQR-optimal static feedback "
+            f"of the measured states on the model that also keeps the unmeasured modes ({extra})"
+        )
+        if red["output_feedback"]:
+            of = red["output_feedback"]
+            lines[-1] += (
+                f" (cost {of['cost_start']:.4g} -> {of['cost']:.4g}, {of['iterations']} "
+                "iterations, started from the first stabilising of the 7-mode and the twin gain)"
+            )
+    lines[-1] += (
+        f". Relative gain difference ||K_mujoco - K_twin|| / ||K_twin|| = "
+        f"{q['gain_rel_difference']:.3g}."
+    )
+    lines += ["", "Gains `u = -K x` (N per unit state), twin / MuJoCo:", ""]
+    rows = []
+    for j, state in enumerate(q["states"]):
+        rows.append(
+            [state]
+            + [
+                f"{q['gain_twin'][i][j]:.4g} / {q['gain_mujoco'][i][j]:.4g}"
+                for i in range(len(q["forces"]))
+            ]
+        )
+    lines += _table(["state", *q["forces"]], rows)
+    lines += [
+        "",
+        "Closed-loop eigenvalues (max real part over all eigenvalues but the surge drift, "
+        f"|lambda| < {DRIFT_RATE:g} 1/s; underdamped modes below 20 Hz as frequency / damping "
+        "ratio (dominant group)):",
+        "",
+    ]
+    rows = []
+    for key, label in _LQR_CLOSED.items():
+        if key in q["closed_loop"]:
+            c = q["closed_loop"][key]
+            rows.append(
+                [label, f"{c['max_real_part']:.4g}", "yes" if c["stable"] else "**no**"]
+                + [_modes_text(c)]
+            )
+    lines += _table(["closed loop", "max Re (1/s)", "stable", "modes"], rows)
+    runs = q["runs"]
+    lines += [
+        "",
+        "The scenario on the MuJoCo plant (same road, actuators, timestep) with each gain:",
+        "",
+    ]
+    rows = []
+    passive = runs["passive"]
+    for key, label in _LQR_RUN_KEYS:
+        row = [label]
+        for name in ("passive", "twin", "mujoco"):
+            v = runs[name].get(key)
+            text = _g(v)
+            if name != "passive" and v is not None and passive.get(key):
+                text += f" ({_pct(v / passive[key] - 1.0)})"
+            row.append(text)
+        rows.append(row)
+    rows.append(["status"] + [runs[n]["status"] for n in ("passive", "twin", "mujoco")])
+    lines += _table(["metric", "passive", "twin-designed LQR", "MuJoCo-designed LQR"], rows)
+    return lines
 
 
 def findings(r: dict) -> list[str]:
@@ -694,24 +1023,44 @@ def findings(r: dict) -> list[str]:
         )
     if r["model"] == "multibody":
         f, b = r["multibody_mapping"]["front"], r["multibody_mapping"]["rear"]
+        hop = [m for m in matched if m["class"] == "wheel_front"]
+        old_hop = [m for m in r["modes_vehicle_table_twin"] if m["class"] == "wheel_front"]
+        if hop and old_hop and all("rel_error_hz" in m for m in old_hop):
+            out.append(
+                "Front wheel hop against the `[vehicle]`-table twin "
+                f"({f['vehicle_table_unsprung_mass_kg']:g} kg): "
+                + ", ".join(_pct(m["rel_error_hz"]) for m in old_hop)
+                + f"; against the K&C twin ({f['twin_unsprung_mass_kg']:.2f} kg): "
+                + ", ".join(_pct(m["rel_error_hz"]) for m in hop)
+                + "."
+            )
         out.append(
-            "The multibody car differs from its twin by construction: wheel rates that follow the "
-            f"motion ratios (K&C at design {_pct(f['wheel_rate_rel_error'])} front, "
-            f"{_pct(b['wheel_rate_rel_error'])} rear, exact only there), effective unsprung "
-            f"masses of {f['unsprung_mass_gravity_kg']:.1f} / {b['unsprung_mass_gravity_kg']:.1f} "
-            f"kg by gravity ({f['unsprung_mass_inertial_kg']:.1f} / "
-            f"{b['unsprung_mass_inertial_kg']:.1f} kg inertial) against "
-            f"{f['twin_unsprung_mass_kg']:g} / {b['twin_unsprung_mass_kg']:g} kg, "
-            f"{f['tire_damping_Nspm']:g} N s/m tire damping the twin lacks, soft loop closures, "
-            "tire contacts that only push, and chassis surge/sway/yaw held by tire friction. The "
-            "lighter front corner and the tire damping raise the front wheel-hop frequency and "
-            "damping; the body modes move least."
+            "What the K&C twin still lacks: wheel rates that follow the motion ratios away from "
+            f"design (K&C at design {_pct(f['wheel_rate_rel_error'])} front, "
+            f"{_pct(b['wheel_rate_rel_error'])} rear against the table), "
+            f"{f['tire_damping_Nspm']:g} N s/m tire damping, the linkage masses that move with "
+            "the body, soft loop closures, tire contacts that only push, roll about the "
+            "kinematic roll centres instead of the CG, and chassis surge/sway/yaw held by tire "
+            "friction."
         )
     else:
         out.append(
             "The lumped MuJoCo model is the twin's exact mechanical equivalent (linear tendons, "
             "slide/hinge joints at the CG): what remains is the integrator "
             f"(`{r['integrator']}`) against the exact ZOH discretisation."
+        )
+    q = r.get("lqr")
+    if q and "runs" in q:
+        runs, closed = q["runs"], q["closed_loop"]
+        base = runs["passive"]["heave_acc_rms"]
+        full = {k: closed[f"{k}_gain_on_linearisation"] for k in ("twin", "mujoco")}
+        out.append(
+            "LQR: the gain designed on the MuJoCo linearisation differs from the twin-designed "
+            f"one by {q['gain_rel_difference']:.3g} (relative norm); on the full linearisation "
+            f"the twin gain's closed loop has max Re {full['twin']['max_real_part']:.3g} 1/s, "
+            f"the MuJoCo gain's {full['mujoco']['max_real_part']:.3g} 1/s; heave acceleration "
+            f"RMS against passive: twin-designed {_pct(runs['twin']['heave_acc_rms'] / base - 1)}"
+            f", MuJoCo-designed {_pct(runs['mujoco']['heave_acc_rms'] / base - 1)}."
         )
     if "amplitudes" in r:
         rows = r["amplitudes"]

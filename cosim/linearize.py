@@ -23,6 +23,11 @@ integrator error, and the position rows are ``dq' = dv`` (exact at rest). Keepin
 MuJoCo's constraint time-constant floor (``2*h``) the one the run uses. The road columns of ``B``
 and all of ``C`` and ``D`` are centred differences of the plant's own ``measure`` (which runs
 ``mj_forward``) with the state, the controls and the road input perturbed by ``EPS``.
+
+An LQR is designed on an export with ``[controller] model_file = FILE`` (or ``linearize =
+SCENARIO``, which computes it here at build time): a lumped export as it is, a multibody export
+(88 states) reduced to the 7 body and wheel-hop modes in the 14 measured twin states
+(``controllers.lqr.reduce_to_twin_states``, module docstring of ``controllers.lqr``).
 """
 
 from __future__ import annotations

@@ -17,6 +17,8 @@ from cosim.compare import (
     fd_modes,
     h1_estimate,
     match_modes,
+    multibody_mapping,
+    multibody_twin,
     periodic_random_road,
     twin_frf,
 )
@@ -112,3 +114,57 @@ def test_multibody_compare_writes_a_finite_report(tmp_path):
     numbers += [m["mujoco_hz"] for m in result["modes"]]
     assert all(math.isfinite(x) for x in numbers)
     assert {m["class"] for m in result["modes"]} >= {"heave", "pitch", "roll", "wheel_front"}
+
+
+def test_multibody_twin_from_kc_and_effective_unsprung_masses_matches_the_modes(tmp_path):
+    """The multibody car's twin takes the K&C wheel rates and the inertial effective unsprung
+    masses: every wheel-hop mode within 1 % (the [vehicle]-table twin, 53 kg front, is +5.8 %
+    off on the front hop) and the body modes within 5 %."""
+    params = load_params("multibody_ref_a")
+    mapping = multibody_mapping(params, tmp_path)
+    front, rear = mapping["front"], mapping["rear"]
+    assert 45.0 < front["twin_unsprung_mass_kg"] < 50.0  # arms pivot on the chassis: < 53 kg
+    assert front["twin_unsprung_mass_kg"] == front["unsprung_mass_inertial_kg"]
+    assert rear["twin_wheel_rate_Npm"] == rear["wheel_rate_Npm"]
+    twin = multibody_twin(params, mapping)
+    assert twin.mass[3, 3] == front["twin_unsprung_mass_kg"]
+    scenario, source = load("multibody-passive-iso-c-50kmh", ["sim.engine=mujoco"])
+    lin = linearize_scenario(scenario, source)
+    found = fd_modes(lin, dof_groups(scenario, lin))
+    after = match_modes(twin, found)
+    before = match_modes(build_lumped(params, "full"), found)
+    assert len(after) == 7
+    for m in after:
+        limit = 0.01 if m["class"].startswith("wheel") else 0.05
+        assert abs(m["rel_error_hz"]) < limit, m
+    assert min(m["rel_error_hz"] for m in before if m["class"] == "wheel_front") > 0.05
+
+
+@pytest.mark.slow
+def test_multibody_lqr_compare_reports_both_designs(tmp_path):
+    result = compare("multibody-lqr-iso-c-50kmh", tmp_path, ["sim.duration=2.0"])
+    q = result["lqr"]
+    assert np.shape(q["gain_twin"]) == np.shape(q["gain_mujoco"]) == (4, 14)
+    assert q["n_linearisation_states"] == 88
+    assert [m["class"] for m in q["reduction"]["kept"]].count("wheel_front") == 2
+    closed = q["closed_loop"]
+    assert closed["mujoco_gain_on_linearisation"]["stable"]
+    assert closed["twin_gain_on_linearisation"]["stable"]
+    assert {r["status"] for r in q["runs"].values()} == {"ok"}
+    assert q["runs"]["mujoco"]["heave_acc_rms"] < q["runs"]["passive"]["heave_acc_rms"]
+    assert "modes_vehicle_table_twin" in result
+    saved = json.loads((tmp_path / "compare.json").read_text())
+    assert saved["lqr"]["gain_mujoco"] == q["gain_mujoco"]
+    report = (tmp_path / "report.md").read_text()
+    assert "LQR designed on the MuJoCo plant" in report
+    assert "effective (inertial) unsprung mass" in report
+
+
+@pytest.mark.slow
+def test_lumped_lqr_compare_designs_the_same_gain_on_both(tmp_path):
+    """On a lumped model the MuJoCo linearisation has the twin's states: both designs agree."""
+    result = compare("half-b-lqr-bump-20kmh", tmp_path, ["sim.duration=2.0"])
+    q = result["lqr"]
+    assert q["gain_rel_difference"] < 1e-5
+    assert "reduction" not in q
+    assert q["closed_loop"]["mujoco_gain_on_linearisation"]["stable"]
