@@ -66,7 +66,11 @@ REF_C_VELOCITY_BELLS = (
     (2, 1.5, 3),
     (2, 1.5, 6),
 )
-REF_C_FORCE_BELLS = (
+#: the force sets as printed: not mirror images (PS, PM have a = 5 where NS, NM have a = 2, and
+#: PS sits at 12 where NS sits at -12.5), so the centroid of the seven heavy-tailed bells is
+#: biased up: the printed sets give about +2.3 (GU*2.3 = 690 N with GU = 300) at zero
+#: deflection and zero velocity, a standing force on a car at rest
+REF_C_FORCE_BELLS_PRINTED = (
     (5, 1.5, -37.5),
     (2, 1.5, -25),
     (2, 1.5, -12.5),
@@ -75,6 +79,19 @@ REF_C_FORCE_BELLS = (
     (5, 1.5, 25),
     (5, 1.5, 37.5),
 )
+#: the force sets used: the negative half as printed and mirrored (widths 5, 2, 2, 2, 2, 2, 5,
+#: the pattern of the deflection sets), so that an antisymmetric rule table on symmetric inputs
+#: gives an odd control surface, zero force at rest
+REF_C_FORCE_BELLS = (
+    (5, 1.5, -37.5),
+    (2, 1.5, -25),
+    (2, 1.5, -12.5),
+    (2, 1.5, 0),
+    (2, 1.5, 12.5),
+    (2, 1.5, 25),
+    (5, 1.5, 37.5),
+)
+REF_C_OUTPUT_SETS = {"symmetric": REF_C_FORCE_BELLS, "printed": REF_C_FORCE_BELLS_PRINTED}
 REF_C_TABLE = (
     ("NB", "NB", "NM", "NS", "NS", "NS", "ZE"),
     ("NB", "NM", "NS", "ZE", "NS", "ZE", "PS"),
@@ -128,16 +145,17 @@ def ref_a_system(table, label: str) -> ctrl.ControlSystem:
 
 
 @functools.cache
-def ref_c_system() -> ctrl.ControlSystem:
-    """Ref C FLC: bells as tabled; inputs on [-10, 10] (2001 samples), output on [-50, 50]
-    (1001 samples). Built once per process, like ``ref_a_system``."""
+def ref_c_system(force_bells=REF_C_FORCE_BELLS) -> ctrl.ControlSystem:
+    """Ref C FLC: input bells as tabled, output bells ``force_bells``; inputs on [-10, 10]
+    (2001 samples), output on [-50, 50] (1001 samples). Built once per process and set of
+    bells, like ``ref_a_system``."""
     e = ctrl.Antecedent(np.linspace(*REF_C_INPUT_RANGE, 2001), "e")
     ec = ctrl.Antecedent(np.linspace(*REF_C_INPUT_RANGE, 2001), "ec")
     out = ctrl.Consequent(np.linspace(*REF_C_OUTPUT_RANGE, 1001), "u")
     for variable, bells in ((e, REF_C_DEFLECTION_BELLS), (ec, REF_C_VELOCITY_BELLS)):
         for label, (a, b, c) in zip(REF_C_TERMS, bells, strict=True):
             variable[label] = skfuzzy.gbellmf(variable.universe, a, b, c)
-    for label, (a, b, c) in zip(REF_C_TERMS, REF_C_FORCE_BELLS, strict=True):
+    for label, (a, b, c) in zip(REF_C_TERMS, force_bells, strict=True):
         out[label] = skfuzzy.gbellmf(out.universe, a, b, c)
     return rule_table_system(e, ec, out, REF_C_TABLE, REF_C_TERMS, REF_C_TERMS)
 
@@ -276,6 +294,17 @@ class CompiledMamdani:
         v11 = s[k + n + 1]
         return v00 + fx * (v10 - v00) + fy * (v01 - v00) + fx * fy * (v00 - v01 - v10 + v11)
 
+    def max_slope(self, wrt: str = "ec") -> float:
+        """Largest ``|d out / d wrt|`` of the compiled surface (``wrt`` ``"e"`` or ``"ec"``),
+        from the differences between neighbouring grid nodes (the bilinear lookup's slopes)."""
+        n = self.grid_points
+        surface = np.asarray(self._flat).reshape(n, n)
+        if wrt == "e":
+            return float(np.abs(np.diff(surface, axis=0)).max() * self._e_scale)
+        if wrt == "ec":
+            return float(np.abs(np.diff(surface, axis=1)).max() * self._ec_scale)
+        raise ValueError(f"wrt must be 'e' or 'ec', not {wrt!r}")
+
     def evaluate_skfuzzy(self, e: float, ec: float) -> float:
         """Reference value from ``ControlSystemSimulation.compute()`` (about 10-20 ms a call)."""
         sim = ctrl.ControlSystemSimulation(self._system)
@@ -304,10 +333,15 @@ class PitchFLC(CompiledMamdani):
 
 class QuarterCarFLC(CompiledMamdani):
     """Ref C FLC: e = GE * deflection, ec = GC * deflection rate (universes [-10, 10]), output
-    force / GU on [-50, 50]."""
+    force / GU on [-50, 50]; ``output_sets`` ``"symmetric"`` (used) or ``"printed"`` (see
+    ``REF_C_FORCE_BELLS_PRINTED``)."""
 
-    def __init__(self, grid_points: int = 401):
-        super().__init__(ref_c_system(), grid_points)
+    def __init__(self, grid_points: int = 401, output_sets: str = "symmetric"):
+        if output_sets not in REF_C_OUTPUT_SETS:
+            raise ValueError(
+                f"unknown output_sets {output_sets!r} ({', '.join(REF_C_OUTPUT_SETS)})"
+            )
+        super().__init__(ref_c_system(REF_C_OUTPUT_SETS[output_sets]), grid_points)
 
 
 #: Hydraulic actuator force limit A_p * P_s = 3.35e-4 m^2 * 10 342 500 Pa (Fialho & Balas 2002),
@@ -334,7 +368,9 @@ class TwoLoopFuzzy:
     scale: a full-scale bounce output alone, or a full-scale pitch output alone, asks
     ``force_fraction`` of ``force_limit`` (N, per corner) at the more loaded corner, so the two
     together never exceed the limit: ``ku_z = f*F*n*(a+b)/max(a,b)``,
-    ``ku_phi = f*F*n*(a+b)`` with ``n`` corners per axle.
+    ``ku_phi = f*F*n*(a+b)`` with ``n`` corners per axle. These defaults suit a lagging
+    (hydraulic) actuator; with ideal actuators their acceleration loops have a gain above 1 and
+    chatter (``acceleration_loop_gains``), so the ideal-actuator scenario sets its own gains.
     """
 
     measurements = ("heave_vel", "heave_acc", "pitch_rate", "pitch_acc")
@@ -375,6 +411,22 @@ class TwoLoopFuzzy:
         self.commands = tuple(corner_signal("act_demand", c) for c in corners)
         self.monitor = [0.0, 0.0]
 
+    def acceleration_loop_gains(
+        self, sprung_mass: float, pitch_inertia: float
+    ) -> tuple[float, float]:
+        """Worst-case gains of the two acceleration loops closed through an ideal actuator.
+
+        The heave and pitch accelerations fed back as ``ec`` respond at once to the force
+        demands (``L1/sprung_mass``, ``L2/pitch_inertia``), which the loop applies one exchange
+        later: ``a[k+1] = a_passive + L1(a[k])/m``. The map is a contraction, with no
+        period-two oscillation at half the exchange rate, when
+        ``ku * kec * max|d out/d ec| / m < 1`` (``sprung_mass``/``pitch_inertia`` of the body
+        the controller acts on: the half car's, or the full car's). A lagging actuator (the
+        hydraulic one, its PID loop) has no such direct path."""
+        bounce = self.ku_z * self.kec_z * self.bounce.max_slope("ec") / sprung_mass
+        pitch = self.ku_phi * self.kec_phi * self.pitch.max_slope("ec") / pitch_inertia
+        return bounce, pitch
+
     @classmethod
     def from_config(cls, cfg: dict, ctx: ControllerContext) -> TwoLoopFuzzy:
         """Type ``"fuzzy"``: keys ``ke_z``, ``kec_z``, ``ke_phi``, ``kec_phi``, ``ku_z``,
@@ -396,14 +448,33 @@ class TwoLoopFuzzy:
         return [front if is_front else rear for is_front in self._is_front]
 
 
-class QuarterFuzzy:
-    """Ref C fuzzy controller per corner: ``e = ge * susp_travel`` (m), ``ec = gc * susp_vel``
-    (m/s), demand ``act_demand = gu * out`` (N, up on the body).
+#: Ref C's printed scaling gains (GE, GC, GU); see ``QuarterFuzzy``
+REF_C_PRINTED_GAINS = {"ge": 10.0, "gc": 1.0, "gu": 300.0}
+#: how the FLC's inputs are read: the sign of ``susp_travel``/``susp_vel`` fed to it
+REF_C_DEFLECTION_SIGNS = {"compression": -1.0, "extension": 1.0}
 
-    Ref C's active model ``m*ddz = -b*(dz - dw) - k*(z - w) + u`` has ``u`` up on the body and
-    deflection ``z - w`` positive in extension: the project's conventions, so the table is used
-    as printed. Its force follows the sign of the deflection and its rate (it partly cancels the
-    passive spring and damper: a softer suspension, less body acceleration, more travel).
+
+class QuarterFuzzy:
+    """Ref C fuzzy controller per corner: ``e = s * ge * susp_travel`` (m),
+    ``ec = s * gc * susp_vel`` (m/s), demand ``act_demand = gu * out`` (N, up on the body), with
+    ``s = -1`` for ``deflection = "compression"`` (default) and ``+1`` for ``"extension"``.
+
+    Reading of the source. Its rule table gives a force of the sign of its inputs (deflection PB
+    and velocity PB give PB; the control surface rises with both). Its model writes
+    ``m*ddz = -b*(dz - dw) - k*(z - w) + u`` with ``x_p = z - w``; read literally
+    (``"extension"``, the project's travel convention, ``u`` up) the controller is positive
+    feedback, a negative spring and a negative damper (about -7 400 N/m and -2 000 N s/m at the
+    origin with the printed gains and sets, more than the passive 1 860 N s/m): it softens the
+    suspension, so the travel doubles, the force reaches 4 000 N on the 1 Hz sine and the step
+    response rings longer than passive. The
+    source reports the opposite (force "opposing the motion", deflection below passive), which
+    needs the FLC output to oppose the deflection: its deflection and velocity are read positive
+    in compression (``w - z``, ``dw - dz``), i.e. the table adds stiffness and damping.
+
+    ``output_sets``: ``"symmetric"`` (default) or ``"printed"``, see
+    ``REF_C_FORCE_BELLS_PRINTED`` (the printed sets hold about ``2.3*gu`` N at rest).
+    The defaults ``ge``, ``gc``, ``gu`` are the source's printed gains
+    (``REF_C_PRINTED_GAINS``); the built-in scenario sets tuned ones (``cosim.tuning``).
     """
 
     monitor_names: tuple[str, ...] = ()
@@ -411,14 +482,22 @@ class QuarterFuzzy:
     def __init__(
         self,
         corners: tuple[str, ...] = ("",),
-        ge: float = 10.0,
-        gc: float = 1.0,
-        gu: float = 300.0,
+        ge: float = REF_C_PRINTED_GAINS["ge"],
+        gc: float = REF_C_PRINTED_GAINS["gc"],
+        gu: float = REF_C_PRINTED_GAINS["gu"],
+        deflection: str = "compression",
+        output_sets: str = "symmetric",
         grid_points: int = 401,
     ):
+        if deflection not in REF_C_DEFLECTION_SIGNS:
+            raise ValueError(
+                f"unknown deflection {deflection!r} ({', '.join(REF_C_DEFLECTION_SIGNS)})"
+            )
         self.corners = tuple(corners)
-        self.ge, self.gc, self.gu = ge, gc, gu
-        self.flc = QuarterCarFLC(grid_points)
+        self.ge, self.gc, self.gu = float(ge), float(gc), float(gu)
+        self.deflection = deflection
+        self.sign = REF_C_DEFLECTION_SIGNS[deflection]
+        self.flc = QuarterCarFLC(grid_points, output_sets)
         self.measurements = tuple(
             corner_signal(base, c) for c in corners for base in ("susp_travel", "susp_vel")
         )
@@ -428,8 +507,8 @@ class QuarterFuzzy:
 
     @classmethod
     def from_config(cls, cfg: dict, ctx: ControllerContext) -> QuarterFuzzy:
-        """Type ``"fuzzy_quarter"``: keys ``ge``, ``gc``, ``gu``, ``grid_points``; corners from
-        ``ctx``."""
+        """Type ``"fuzzy_quarter"``: keys ``ge``, ``gc``, ``gu``, ``deflection``,
+        ``output_sets``, ``grid_points``; corners from ``ctx``."""
         params = {k: v for k, v in cfg.items() if k != "type"}
         return cls(corners=ctx.corners, **params)
 
@@ -438,7 +517,7 @@ class QuarterFuzzy:
 
     def step(self, t: float, y: list[float], dt: float) -> list[float]:
         evaluate = self.flc.evaluate
-        ge, gc, gu = self.ge, self.gc, self.gu
+        ge, gc, gu = self.sign * self.ge, self.sign * self.gc, self.gu
         return [gu * evaluate(ge * y[i], gc * y[i + 1]) for i in self._pairs]
 
 

@@ -14,6 +14,7 @@ are those of ``shared/reference/studies.md``; no controller is tuned here.
 from __future__ import annotations
 
 import csv
+import inspect
 import math
 import os
 import sys
@@ -27,11 +28,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from controllers.base import corner_signal  # noqa: E402
+from controllers.fuzzy import REF_C_PRINTED_GAINS, TwoLoopFuzzy  # noqa: E402
 from cosim.comfort import aw, comfort_label  # noqa: E402
 from cosim.compare import dof_groups, fd_modes, match_modes  # noqa: E402
 from cosim.errors import InputError  # noqa: E402
 from cosim.linearize import linearize_scenario  # noqa: E402
-from cosim.metrics import peak_to_peak, psd, rms, settling_time  # noqa: E402
+from cosim.metrics import peak_to_peak, psd, rms, settling_time, tire_load_ratio_rms  # noqa: E402
 from cosim.modes import conservative_modes, modes  # noqa: E402
 from cosim.run import Simulation, build, execute, timeseries  # noqa: E402
 from cosim.scenario import load  # noqa: E402
@@ -115,13 +118,21 @@ def _save(fig, out: Path, name: str) -> None:
 
 
 # -- Ref A -------------------------------------------------------------------------------------
-_A_CASES = (  # model, controller label, scenario
-    ("half (linear)", "passive", "half-passive-iso-c-50kmh"),
-    ("half (linear)", "fuzzy, ideal actuators", "half-fuzzy-iso-c-50kmh"),
-    ("half (linear)", "fuzzy + PID, hydraulic", "half-fuzzy-hydraulic-iso-c-50kmh"),
-    ("multibody (MuJoCo)", "passive", "multibody-passive-iso-c-50kmh"),
-    ("multibody (MuJoCo)", "fuzzy + PID, hydraulic", "multibody-fuzzy-iso-c-50kmh"),
+#: ``TwoLoopFuzzy``'s default input scaling (3 sigma of the passive car on ISO C), which the
+#: hydraulic scenarios use; with ideal actuators its acceleration loops chatter (see NOTES)
+_A_3SIGMA = tuple(
+    f"controller.{k}={inspect.signature(TwoLoopFuzzy).parameters[k].default}"
+    for k in ("ke_z", "kec_z", "ke_phi", "kec_phi")
 )
+_A_CASES = (  # model, controller label, scenario, overrides
+    ("half (linear)", "passive", "half-passive-iso-c-50kmh", ()),
+    ("half (linear)", "fuzzy, ideal actuators", "half-fuzzy-iso-c-50kmh", ()),
+    ("half (linear)", "fuzzy, ideal actuators, 3-sigma gains", "half-fuzzy-iso-c-50kmh",
+     _A_3SIGMA),
+    ("half (linear)", "fuzzy + PID, hydraulic", "half-fuzzy-hydraulic-iso-c-50kmh", ()),
+    ("multibody (MuJoCo)", "passive", "multibody-passive-iso-c-50kmh", ()),
+    ("multibody (MuJoCo)", "fuzzy + PID, hydraulic", "multibody-fuzzy-iso-c-50kmh", ()),
+)  # fmt: skip
 _A_ROADS = (("random (ISO C)", ()), ("sine 20 mm, 10 m", (SINE_A,)))
 _A_BANDS = (("body (0.5-2 Hz)", 0.5, 2.0), ("wheel hop (7-15 Hz)", 7.0, 15.0))
 
@@ -131,17 +142,39 @@ def _band_peak(run: Run, signal: str, lo: float, hi: float) -> float:
     return float(np.sqrt(p[(f >= lo) & (f <= hi)].max()))
 
 
+def _tradeoff(run: Run) -> tuple[float, float, float, float]:
+    """The trade-off of a run, each at its worst corner: RMS suspension travel (m), RMS dynamic
+    tire load over the static load, peak and RMS actuator force (N)."""
+    corners = tuple(run.sim.corners) or ("",)
+    static = run.sim.plant.static_tire_load
+    travel = max(rms(run[corner_signal("susp_travel", c)]) for c in corners)
+    tire = max(tire_load_ratio_rms(run[corner_signal("tire_load", c)], static[c]) for c in corners)
+    forces = [run[corner_signal("act_force", c)] for c in corners]
+    return travel, tire, max(float(np.abs(f).max()) for f in forces), max(map(rms, forces))
+
+
+#: the trade-off columns written beside every comfort number (worst corner)
+TRADEOFF_COLUMNS = ["passive travel RMS (m)", "active travel RMS (m)",
+                    "passive tire-load ratio RMS", "active tire-load ratio RMS",
+                    "active peak |force| (N)", "active RMS force (N)"]  # fmt: skip
+
+
+def _tradeoff_cells(base: Run, run: Run) -> list[float]:
+    (p_travel, p_tire, _, _), (a_travel, a_tire, peak, force) = _tradeoff(base), _tradeoff(run)
+    return [p_travel, a_travel, p_tire, a_tire, peak, force]
+
+
 def study_a(out: Path, quick: bool) -> list[Table]:
     duration = 4.0 if quick else None
     runs = {
-        (model, ctrl, road): Run(name, sets, duration)
-        for model, ctrl, name in _A_CASES
+        (model, ctrl, road): Run(name, [*sets, *case_sets], duration)
+        for model, ctrl, name, case_sets in _A_CASES
         for road, sets in _A_ROADS
     }
     rms_t = Table(
         "rms",
         ["model", "road", "signal", "controller", "passive RMS", "active RMS", "reduction %",
-         "published claim", "ours agrees"],
+         *TRADEOFF_COLUMNS, "published claim", "ours agrees"],
     )  # fmt: skip
     spec_t = Table(
         "spectrum_peaks",
@@ -152,10 +185,11 @@ def study_a(out: Path, quick: bool) -> list[Table]:
         if ctrl == "passive":
             continue
         base = runs[(model, "passive", road)]
+        tradeoff = _tradeoff_cells(base, run)
         for signal, unit in (("heave_acc", "m/s^2"), ("pitch_acc", "rad/s^2")):
             p, a = rms(base[signal]), rms(run[signal])
             rms_t.rows.append(
-                [model, road, f"{signal} ({unit})", ctrl, p, a, _pct(p, a),
+                [model, road, f"{signal} ({unit})", ctrl, p, a, _pct(p, a), *tradeoff,
                  "active RMS below passive", _yes(a < p)]
             )  # fmt: skip
         if road.startswith("random"):
@@ -319,44 +353,62 @@ def _plot_b(runs: dict, lumped, out: Path) -> None:
 
 
 # -- Ref C -------------------------------------------------------------------------------------
-_C_CTRLS = (("passive", "passive"), ("sky-hook reference", "skyhook"), ("fuzzy", "fuzzy"))
+#: Ref C's printed gains GE, GC, GU as overrides
+_C_PRINTED = tuple(f"controller.{k}={v}" for k, v in REF_C_PRINTED_GAINS.items())
+#: the source read literally: deflection z - w fed as is (positive feedback with u up on the
+#: body) and the force sets as printed (a standing force at rest); see controllers/fuzzy.py
+_C_LITERAL = (*_C_PRINTED, "controller.deflection='extension'", "controller.output_sets='printed'")
+_C_CTRLS = (  # label, scenario key, overrides
+    ("passive", "passive", ()),
+    ("sky-hook reference", "skyhook", ()),
+    ("fuzzy", "fuzzy", ()),
+    ("fuzzy, printed gains", "fuzzy", _C_PRINTED),
+    ("fuzzy, source read literally", "fuzzy", _C_LITERAL),
+)
 _C_ROADS = (("sine 0.1 m, 1 Hz", ()), ("step 0.1 m", (STEP_C,)))
 _C_PUBLISHED = {
     ("sine 0.1 m, 1 Hz", "fuzzy"): "force within about ±2000 N",
     ("step 0.1 m", "fuzzy"): "peak force about 1600 N",
 }
+#: Ref C's force bound: the source's sine-road force stays within about ±2000 N
+FORCE_LIMIT_C = 2000.0
 
 
 def study_c(out: Path, quick: bool) -> list[Table]:
     duration = 2.0 if quick else None
     runs = {
-        (road, label): Run(f"quarter-c-{key}-sine-1hz", sets, duration)
+        (road, label): Run(f"quarter-c-{key}-sine-1hz", [*sets, *case_sets], duration)
         for road, sets in _C_ROADS
-        for label, key in _C_CTRLS
+        for label, key, case_sets in _C_CTRLS
     }
     resp = Table(
         "response",
-        ["road", "controller", "RMS acc (m/s^2)", "peak |acc| (m/s^2)", "RMS deflection (m)",
-         "peak |deflection| (m)", "RMS force (N)", "peak |force| (N)", "published"],
+        ["road", "controller", "RMS acc (m/s^2)", "reduction %", "peak |acc| (m/s^2)",
+         "RMS deflection (m)", "peak |deflection| (m)", "RMS road force (N)", "RMS force (N)",
+         "peak |force| (N)", "published"],
     )  # fmt: skip
     for (road, label), run in runs.items():
         acc, defl, force = run["heave_acc"], run["susp_travel"], run["act_force"]
+        p_acc = rms(runs[(road, "passive")]["heave_acc"])
         resp.rows.append(
-            [road, label, rms(acc), float(np.abs(acc).max()), rms(defl),
-             float(np.abs(defl).max()), rms(force), float(np.abs(force).max()),
-             _C_PUBLISHED.get((road, label), "")]
+            [road, label, rms(acc), _pct(p_acc, rms(acc)), float(np.abs(acc).max()), rms(defl),
+             float(np.abs(defl).max()), rms(run["tire_load"]), rms(force),
+             float(np.abs(force).max()), _C_PUBLISHED.get((road, label), "")]
         )  # fmt: skip
     claims = Table("claims", ["road", "published claim", "ours", "ours agrees"])
     for road, _ in _C_ROADS:
-        r = {label: runs[(road, label)] for label, _ in _C_CTRLS}
+        r = {label: runs[(road, label)] for label, _, _ in _C_CTRLS}
         acc = {k: rms(v["heave_acc"]) for k, v in r.items()}
         defl = {k: rms(v["susp_travel"]) for k, v in r.items()}
         peak_f = float(np.abs(r["fuzzy"]["act_force"]).max())
-        below = acc["fuzzy"] < min(acc["passive"], acc["sky-hook reference"])
         claims.rows.append(
-            [road, "fuzzy RMS acceleration below passive and sky-hook",
-             f"{acc['fuzzy']:.3g} vs {acc['passive']:.3g} / {acc['sky-hook reference']:.3g}",
-             _yes(below)]
+            [road, "fuzzy RMS acceleration below passive",
+             f"{acc['fuzzy']:.3g} vs {acc['passive']:.3g}", _yes(acc["fuzzy"] < acc["passive"])]
+        )  # fmt: skip
+        claims.rows.append(
+            [road, "fuzzy RMS acceleration below sky-hook",
+             f"{acc['fuzzy']:.3g} vs {acc['sky-hook reference']:.3g}",
+             _yes(acc["fuzzy"] < acc["sky-hook reference"])]
         )  # fmt: skip
         if road.startswith("sine"):
             d_below = defl["fuzzy"] < min(defl["passive"], defl["sky-hook reference"])
@@ -385,7 +437,7 @@ def _plot_c(runs: dict, out: Path) -> None:
                ("act_force", "force (N)"))  # fmt: skip
     for j, (road, _) in enumerate(_C_ROADS):
         for i, (signal, label) in enumerate(signals):
-            for ctrl, _ in _C_CTRLS:
+            for ctrl, _, _ in _C_CTRLS:
                 run = runs[(road, ctrl)]
                 axes[i, j].plot(run.t, run[signal], lw=0.9, label=ctrl)
             axes[i, j].set_ylabel(label)
@@ -526,7 +578,9 @@ _HEADER = """# Reproduced results of the five reference studies
 Generated by `cosim reproduce all --out docs/results` (`cosim.reproduce.write_results_page`):
 every table below is a file in `docs/results/` written by the command, beside the values the
 sources publish (`shared/reference/studies.md`). No controller was tuned toward a published
-number; the scenarios' controller settings are those committed in `models/scenarios/`.
+number; the scenarios' controller settings are those committed in `models/scenarios/`, and
+where they were tuned (`cosim/tuning.py`) the scenario file states the objective. Trade-off
+columns (suspension travel, tire load, actuator force) stand beside each comfort number.
 """
 
 #: per study: how the source was read and why our numbers differ (the tables carry the numbers)
@@ -535,13 +589,23 @@ NOTES = {
 gives none); `tire_rate_rear` printed 31 000 N/m is read as 310 000 N/m; the electro-hydraulic
 actuator values come from Fialho & Balas 2002 (`models/params/hydraulic_actuator.toml`); the
 multibody car is two Ref A half cars side by side with a 1.5 m track and 0.55 m CG height
-(assumed, `multibody_ref_a.toml`). Ours agrees on the RMS claim in every case but one: the
-fuzzy controller with ideal actuators raises the heave-acceleration RMS on the sine road
-(1.39 Hz forcing at 50 km/h), while with the hydraulic actuator and its PID force loop (the
-source's setup) both heave and pitch fall. The body-resonance spectrum peak falls
-as claimed; the wheel-hop (7-15 Hz) peak rises 11-28 %: a controller that feeds back body
-velocity and acceleration only adds no wheel damping, so the source's lower wheel-hop peak is
-not reproduced.""",
+(assumed, `multibody_ref_a.toml`). With ideal actuators the controller's 3-sigma input scaling
+(the hydraulic scenarios' gains) made the acceleration inputs a loop with no lag: the heave and
+pitch accelerations respond at once to the force demanded one exchange earlier, with a loop
+gain (`TwoLoopFuzzy.acceleration_loop_gains`) of 10.4 in heave and 5.4 in pitch, so the force
+flipped sign every exchange (a 500 Hz limit cycle) and the heave acceleration on the sine road
+rose 17 % above passive ("3-sigma gains" rows). The committed ideal-actuator gains keep that
+loop gain below 1 and were tuned by `cosim.tuning.tune_fuzzy` for the lowest mean heave and
+pitch RMS ratio to passive over both roads, with travel <= 1.5, tire load <= 1.2 times passive
+and |F| <= 3465 N (details in `half-fuzzy-iso-c-50kmh.toml`); the hydraulic actuator's lag
+breaks the loop, so those rows keep the 3-sigma gains. (On ISO C the chattering controller's
+RMS is lower than the tuned one's, with about 0.47 m/s^2 RMS of 500 Hz content no real actuator
+would deliver.) Every committed active case lowers heave and pitch RMS on both roads, as the
+source claims, at the cost shown beside it: up to 1.5 times the passive travel (worst corner)
+and 1.2 times the tire load on ISO C (it falls on the sine). The body-resonance spectrum peak
+falls as claimed; the wheel-hop (7-15 Hz) peak rises 10-27 %: a controller that feeds back
+body velocity and acceleration only adds no wheel damping, so the source's lower wheel-hop peak
+is not reproduced.""",
     "B": """Ref B reports figures only. `spring_rate_front` is used as printed (364 000 N/m; the
 source's own modal results use it) which puts the front wheel-hop near 19 Hz; the LQR is the
 scenario's Bryson output-weight design (the power of ten of the source's q was lost). LQR
@@ -553,13 +617,29 @@ solvers); the multibody car is not part of Ref B.""",
     "C": """Ref C's labels "spring"/"damping" are swapped in the source; read by units (passive
 b = 1860 N s/m, k = 14 384 N/m; sky-hook reference b_sky = 3000 N s/m, k = 15 000 N/m). The rule
 table is used as printed (it disagrees with the prose on NB/NS). The step is an ideal 0.1 m
-step (no smoothing), so the passive and sky-hook peak accelerations are the damper's jump.
-Ours does **not** reproduce the source's claims: with the printed gains (GE = 10, GC = 1,
-GU = 300) the fuzzy force reaches about 4000 N on the sine road (source: within about ±2000 N)
-and the fuzzy car's body acceleration stays above the sky-hook reference, its deflection above
-both. The step's fuzzy peak force (about 2400 N) is above the source's 1600 N. Retuning the
-gains to the source's plots would be tuning toward the published result, which this page does
-not do; the printed gains, sets and rules are used as given.""",
+step (no smoothing), so the passive and sky-hook peak accelerations are the spring's jump
+(k*0.1/m = 4.05 m/s^2). Two readings decide the result (`controllers/fuzzy.py`,
+`QuarterFuzzy`). Sign: the table's force has the sign of its inputs, so fed the deflection
+z - w as printed, with u up on the body, it is a negative spring and damper (about -7400 N/m
+and -2000 N s/m near rest, more than the passive 1860): the "source read literally" rows,
+with 2.2 times the passive deflection and 4000 N on the sine and 48 % more acceleration than
+passive on the step. The source's own results (force opposing the motion, deflection below
+passive) need the deflection and its rate read positive in compression, which is used. Output
+sets: the printed force bells are not mirror images (PS, PM wider than NS, NM; PS at 12, NS
+at -12.5), which holds about 690 N on the car at rest; the printed negative half is mirrored.
+So read, the printed gains
+(GE = 10, GC = 1, GU = 300) beat passive on both roads ("fuzzy, printed gains"); the committed
+gains ("fuzzy") come from `cosim.tuning.tune_fuzzy` with a stated objective, the mean RMS
+acceleration ratio to passive over both roads with peak |F| <= 2000 N, deflection <= 1.5 and
+road force <= 1.2 times passive (details in `quarter-c-fuzzy-sine-1hz.toml`), not from the
+source's plots. Differences with the paper: on the sine the fuzzy acceleration stays above the
+sky-hook reference's, because a force computed from the deflection and its rate only acts as
+a spring and damper beside the passive ones and, unless it softens the suspension (as the
+literal reading does, at 2.2 times the travel), cannot bring the 1 Hz acceleration below the
+road's own (transmissibility 1, RMS 2.79 m/s^2), while the sky-hook damper to an inertial point
+can (2.07). The fuzzy peak acceleration on the sine (8.8 m/s^2) exceeds passive although its
+RMS is lower, and the step's peak force is 856 N (source about 1600 N): the source's force
+history is not reproduced, and no gain was fitted to it.""",
     "D": """Ref D gives no vehicle: Ref A's half car is used, with the air spring's 29 250 N/m
 linearised rate, and `cg_height` = 2.723 m so that m*h = 1805.6 kg m reproduces the source's
 pitch moments (8016.86 N m at 4.44 m/s^2). On the 663 kg half car that is a physically

@@ -192,3 +192,57 @@ def test_supertwisting_reduces_three_bump_peak_to_peak():
     assert active[3] <= passive[3] * 1.001  # pitch barely changes at the printed gains
     scaled = peak_to_peak(SuperTwisting.from_config({"gain_scale": 100.0}, FULL_CAR))
     assert np.all(scaled[:4] < 0.2 * passive[:4])
+
+
+def _closed_loop(name, *sets):
+    from cosim.metrics import rms
+    from cosim.reproduce import Run
+
+    run = Run(name, list(sets))
+    forces = [np.abs(v).max() for k, v in run.cols.items() if k.startswith("act_force")]
+    return run, rms(run["heave_acc"]), float(max(forces, default=0.0))
+
+
+@pytest.mark.parametrize("road", ((), ('road={type="step", height=0.1, start=5.0}',)))
+def test_ref_c_fuzzy_beats_passive_within_the_force_bound(road):
+    """Ref C quarter car, 1 Hz 0.1 m sine and 0.1 m step: the committed fuzzy controller lowers
+    the RMS body acceleration below passive with |F| <= 2000 N; the source read literally
+    (deflection z - w fed as is, printed force sets) is a negative spring and damper that
+    raises the deflection above passive on both roads and needs more than 2000 N on the sine."""
+    passive, acc_p, _ = _closed_loop("quarter-c-passive-sine-1hz", *road)
+    _, acc_f, force_f = _closed_loop("quarter-c-fuzzy-sine-1hz", *road)
+    assert acc_f < 0.95 * acc_p
+    assert force_f <= 2000.0
+    literal, _, force_l = _closed_loop(
+        "quarter-c-fuzzy-sine-1hz", *road, "controller.ge=10", "controller.gc=1",
+        "controller.gu=300", "controller.deflection='extension'",
+        "controller.output_sets='printed'",
+    )  # fmt: skip
+    travel = [float(np.sqrt(np.mean(r["susp_travel"] ** 2))) for r in (literal, passive)]
+    assert travel[0] > 1.5 * travel[1]
+    if not road:
+        assert force_l > 2000.0
+
+
+def _half_chatter(run):
+    """RMS of the heave-acceleration component alternating every exchange (500 Hz)."""
+    return float(np.sqrt(np.mean((np.diff(run["heave_acc"], 2) / 4.0) ** 2)))
+
+
+@pytest.mark.parametrize("road", ((), ('road={type="sine", amplitude=0.02, wavelength=10.0}',)))
+def test_ref_a_ideal_fuzzy_beats_passive_without_chatter(road):
+    """Ref A half car, ideal actuators: the committed gains lower heave and pitch acceleration RMS
+    below passive on ISO C and on the sine road, with no period-two oscillation; the 3-sigma
+    default gains (acceleration-loop gain above 1) chatter at half the exchange rate."""
+    from cosim.metrics import rms
+
+    passive, acc_p, _ = _closed_loop("half-passive-iso-c-50kmh", *road)
+    fuzzy, acc_f, force = _closed_loop("half-fuzzy-iso-c-50kmh", *road)
+    assert acc_f < 0.95 * acc_p
+    assert rms(fuzzy["pitch_acc"]) < 0.95 * rms(passive["pitch_acc"])
+    assert force <= 3465.0
+    assert _half_chatter(fuzzy) < 3.0 * _half_chatter(passive) + 1e-3
+    default, _, _ = _closed_loop("half-fuzzy-iso-c-50kmh", *road, "controller.ke_z=4.9",
+                                 "controller.kec_z=0.22", "controller.ke_phi=5.0",
+                                 "controller.kec_phi=0.24")  # fmt: skip
+    assert _half_chatter(default) > 50.0 * _half_chatter(passive)

@@ -100,4 +100,50 @@ def test_quarter_fuzzy_scaling():
     controller = QuarterFuzzy()
     assert controller.measurements == ("susp_travel", "susp_vel")
     (force,) = controller.step(0.0, [0.02, -0.3], 1e-3)
-    assert force == pytest.approx(300.0 * controller.flc.evaluate(0.2, -0.3))
+    # deflection and its rate read positive in compression (w - z), the gains as printed
+    assert force == pytest.approx(300.0 * controller.flc.evaluate(-0.2, 0.3))
+    literal = QuarterFuzzy(deflection="extension")
+    (force,) = literal.step(0.0, [0.02, -0.3], 1e-3)
+    assert force == pytest.approx(300.0 * literal.flc.evaluate(0.2, -0.3))
+    with pytest.raises(ValueError):
+        QuarterFuzzy(deflection="sideways")
+    with pytest.raises(ValueError):
+        QuarterFuzzy(output_sets="garbled")
+
+
+def test_ref_c_symmetric_output_sets_hold_no_force_at_rest():
+    symmetric, printed = QuarterCarFLC(), QuarterCarFLC(output_sets="printed")
+    assert symmetric.evaluate(0.0, 0.0) == pytest.approx(0.0, abs=1e-9)
+    # the printed sets' wider positive bells bias the centroid up: ~700 N at rest (GU = 300)
+    assert printed.evaluate(0.0, 0.0) > 2.0
+    for e, ec in np.random.default_rng(4).uniform(-10.0, 10.0, (200, 2)):
+        assert symmetric.evaluate(-e, -ec) == pytest.approx(-symmetric.evaluate(e, ec), abs=1e-6)
+
+
+@pytest.mark.parametrize(("travel", "rate"), ((0.03, 0.0), (0.0, 0.3), (-0.05, -0.2)))
+def test_quarter_fuzzy_opposes_the_deflection(travel, rate):
+    """As read, the controller is a (nonlinear) spring and damper in parallel with the passive
+    ones: it pushes the body back toward the road when extended or extending; read literally
+    it pushes the other way (a negative spring and damper)."""
+    (force,) = QuarterFuzzy().step(0.0, [travel, rate], 1e-3)
+    (literal,) = QuarterFuzzy(deflection="extension").step(0.0, [travel, rate], 1e-3)
+    direction = np.sign(travel + rate)
+    assert force * direction < -50.0
+    assert literal * direction > 50.0
+
+
+def test_acceleration_loop_gain_of_the_two_loop_fuzzy():
+    """The ec inputs (heave and pitch acceleration) respond at once to the demands: with ideal
+    actuators the loop gain ku*kec*max slope/m must stay below 1 or the force chatters at half
+    the exchange rate. The 3-sigma defaults do not; the committed ideal-actuator scenario does."""
+    from cosim.scenario import load
+
+    default = TwoLoopFuzzy()
+    assert min(default.acceleration_loop_gains(663.0, 1067.0)) > 1.0
+    scen, _ = load("half-fuzzy-iso-c-50kmh")
+    options = scen.controller.options()
+    tuned = TwoLoopFuzzy(**options)
+    assert max(tuned.acceleration_loop_gains(663.0, 1067.0)) < 1.0
+    # a doubled mass halves the loop gain (the full car: twice the body, twice the scale)
+    bounce, pitch = default.acceleration_loop_gains(663.0, 1067.0)
+    assert default.acceleration_loop_gains(1326.0, 2134.0) == pytest.approx((bounce / 2, pitch / 2))

@@ -25,15 +25,36 @@ def _close(ours: str, committed: str) -> bool:
     return (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=0.01, abs_tol=1e-12)
 
 
-def test_study_e_matches_committed_tables(tmp_path):
-    result = reproduce("E", tmp_path)
-    assert set(result["tables"]) == {"peak_to_peak", "settling"}
+def _matches_committed(study: str, tables: set[str], tmp_path) -> dict:
+    result = reproduce(study, tmp_path)
+    assert set(result["tables"]) == tables
     for name in result["tables"]:
-        ours, committed = _read(tmp_path / f"E_{name}.csv"), _read(RESULTS / f"E_{name}.csv")
+        ours = _read(tmp_path / f"{study}_{name}.csv")
+        committed = _read(RESULTS / f"{study}_{name}.csv")
         assert ours[0] == committed[0]
         assert len(ours) == len(committed)
         for row, ref in zip(ours[1:], committed[1:], strict=True):
             assert all(_close(a, b) for a, b in zip(row, ref, strict=True)), (row, ref)
+    return result
+
+
+def test_study_e_matches_committed_tables(tmp_path):
+    _matches_committed("E", {"peak_to_peak", "settling"}, tmp_path)
+
+
+def test_study_c_matches_committed_tables_and_fuzzy_beats_passive(tmp_path):
+    """Ref C: the committed tables are the command's; on both roads the committed fuzzy
+    controller's RMS acceleration is below passive, with its trade-off (deflection, road force,
+    actuator force) beside it and the peak force within the source's 2000 N."""
+    result = _matches_committed("C", {"response", "claims"}, tmp_path)
+    rows = result["tables"]["response"]
+    for road in ("sine 0.1 m, 1 Hz", "step 0.1 m"):
+        by = {r["controller"]: r for r in rows if r["road"] == road}
+        assert by["fuzzy"]["RMS acc (m/s^2)"] < by["passive"]["RMS acc (m/s^2)"]
+        assert by["fuzzy, printed gains"]["RMS acc (m/s^2)"] < by["passive"]["RMS acc (m/s^2)"]
+        assert 0.0 < by["fuzzy"]["peak |force| (N)"] <= 2000.0
+        for column in ("RMS deflection (m)", "RMS road force (N)", "RMS force (N)"):
+            assert math.isfinite(by["fuzzy"][column])
 
 
 def test_results_page_lists_every_study(tmp_path):
