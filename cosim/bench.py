@@ -128,52 +128,37 @@ def recording_overhead(seconds: float = 20.0) -> dict:
 
 
 def sweep_efficiency(sweep: str = "speeds-roads-controllers", workers: int = 2) -> dict:
-    """Parallel efficiency ``T_serial / (workers * T_parallel)`` of a built-in sweep, both warm:
-    the serial runs in this process after a warm-up run of each controller, the parallel sweep
-    on a local cluster that has already run it once."""
-    from dask.distributed import LocalCluster
-
+    """Parallel efficiency ``T_1 / (workers * T_workers)`` of a built-in sweep: the same sweep on
+    a local cluster (as ``cosim sweep`` starts it) of one worker and of ``workers`` workers,
+    both warm (each cluster has run the sweep once), each time the best of ``REPEATS``,
+    alternated."""
     from cosim.paths import models_dir
-    from cosim.sweep import load_sweep, run_sweep
+    from cosim.sweep import _connect, load_sweep, run_sweep
 
     spec_path = models_dir() / "sweeps" / f"{sweep}.toml"
     spec = load_sweep(spec_path)
-
-    def one(job):
-        sim = run.build(job.scenario, job.source)
-        run.metrics(sim, (record := run.execute(sim)), run.timeseries(sim, record))
-
-    for job in spec.runs[:4]:
-        one(job)
-    start = time.perf_counter()
-    for job in spec.runs:
-        one(job)
-    serial = time.perf_counter() - start
-    with (
-        tempfile.TemporaryDirectory() as tmp,
-        LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        ) as cluster,
-    ):
-        run_sweep(
-            spec_path, Path(tmp) / "warm", scheduler=cluster.scheduler_address, progress=False
-        )
-        start = time.perf_counter()
-        run_sweep(
-            spec_path, Path(tmp) / "timed", scheduler=cluster.scheduler_address, progress=False
-        )
-        parallel = time.perf_counter() - start
+    clusters = [_connect(None, 1), _connect(None, workers)]
+    best = [math.inf, math.inf]
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for i in range(REPEATS + 1):
+                for j, (_, cluster) in enumerate(clusters):
+                    start = time.perf_counter()
+                    out = Path(tmp) / f"{j}-{i}"
+                    run_sweep(spec_path, out, scheduler=cluster.scheduler_address, progress=False)
+                    if i > 0:  # the first pass warms the workers up
+                        best[j] = min(best[j], time.perf_counter() - start)
+    finally:
+        for client, cluster in clusters:
+            client.close()
+            cluster.close()
     return {
         "sweep": sweep,
         "runs": len(spec.runs),
         "workers": workers,
-        "serial_s": serial,
-        "parallel_s": parallel,
-        "efficiency": serial / (workers * parallel),
+        "one_worker_s": best[0],
+        "parallel_s": best[1],
+        "efficiency": best[0] / (workers * best[1]),
     }
 
 
@@ -244,7 +229,7 @@ def table(result: dict) -> str:
         )
     sw = result["sweep"]
     lines.append(
-        f"sweep {sw['sweep']} ({sw['runs']} runs): serial {sw['serial_s']:.1f} s, "
+        f"sweep {sw['sweep']} ({sw['runs']} runs): 1 worker {sw['one_worker_s']:.1f} s, "
         f"{sw['workers']} workers {sw['parallel_s']:.1f} s, efficiency {sw['efficiency']:.2f}"
     )
     rc = result["recording"]

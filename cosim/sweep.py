@@ -67,6 +67,16 @@ KEEP_CHOICES = ("timeseries",)
 VARIED_METADATA = b"cosim.sweep.varied"
 _SPEC_KEYS = ("base", "description", "set", "vary", "cases")
 _FLUSH_SECONDS = 2.0
+#: the local cluster's workers without their periodic samplers: the statistical profiler (every
+#: 10 ms), event-loop tick (20 ms), memory (100 ms) and system (500 ms) monitors, which feed a
+#: dashboard that is off and took the GIL from the runs (a run took 1.27x as long on a default
+#: worker as in-process, 1.01x with these)
+_QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 #: reruns of a task that raised outside ``_run_one``'s own error handling
 _RETRIES = 2
 
@@ -414,6 +424,7 @@ def _sigint_ignored() -> Iterator[None]:
 
 def _connect(scheduler: str | None, workers: int | None):
     """A client of ``scheduler``, or of a new loopback-only local cluster; and that cluster."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -421,7 +432,7 @@ def _connect(scheduler: str | None, workers: int | None):
             return Client(scheduler, timeout="10s"), None
         except (OSError, TimeoutError) as exc:
             raise InputError(None, "--scheduler", f"cannot connect to {scheduler}: {exc}") from None
-    with _sigint_ignored():
+    with _sigint_ignored(), dask.config.set(_QUIET_WORKERS):
         cluster = LocalCluster(
             n_workers=workers or os.cpu_count() or 1,
             threads_per_worker=1,

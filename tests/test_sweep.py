@@ -162,7 +162,13 @@ def test_base_relative_to_the_sweep_file(tmp_path):
 def test_builtin_example_is_32_runs_of_20_s():
     spec = load_sweep(models_dir() / "sweeps" / "speeds-roads-controllers.toml")
     assert len(spec.runs) == 32
-    assert spec.varied == ["drive.speed_kmh", "road.class", "controller.type"]
+    assert spec.varied[:3] == ["drive.speed_kmh", "road.class", "controller.type"]
+    assert {r.fields["controller.type"] for r in spec.runs} == {
+        "passive",
+        "skyhook",
+        "fuzzy",
+        "lqr",
+    }
     assert {r.scenario.sim.duration for r in spec.runs} == {20.0}
 
 
