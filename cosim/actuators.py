@@ -1,7 +1,8 @@
 """Suspension actuators: physical devices the plant integrates at the physics rate.
 
 Common API: ``reset()``, ``output(command) -> force`` (N), ``step(dt, command, rel_vel) -> force``,
-the attribute ``force`` (N) and the class flag ``feedthrough``. A plant applies ``output(command)``
+the attribute ``force`` (N) and the class flags ``feedthrough`` and ``inert`` (no force, no state:
+a plant may skip it). A plant applies ``output(command)``
 over its next physics step, then calls ``step`` with the strut velocity at the start of that step:
 for the lag and hydraulic actuators the force is a state, so ``output`` is the force now and the
 command acts only through ``step`` (no feedthrough); the ideal actuator's force is the command.
@@ -32,6 +33,7 @@ class NoActuator:
     """A strut without an actuator (a passive car): zero force whatever the command."""
 
     feedthrough = False
+    inert = True
     force = 0.0
 
     def reset(self) -> None:
@@ -48,6 +50,7 @@ class IdealActuator:
     """Force equals the demand, clipped to ``force_limit`` (N)."""
 
     feedthrough = True
+    inert = False
 
     def __init__(self, force_limit: float = math.inf):
         self.force_limit = force_limit
@@ -68,6 +71,7 @@ class LagActuator:
     """First-order lag ``tau*df/dt = clip(demand) - f``, exact for a demand held over ``dt``."""
 
     feedthrough = False
+    inert = False
 
     def __init__(self, time_constant: float, force_limit: float = math.inf):
         if time_constant <= 0.0:
@@ -156,6 +160,7 @@ class HydraulicActuator:
     """
 
     feedthrough = False
+    inert = False
 
     def __init__(self, params: HydraulicParams | None = None):
         self.params = params or HydraulicParams()

@@ -172,6 +172,7 @@ class Master:
         self._magnitude = np.zeros(len(self.bounds))
         self._within = np.zeros(len(self.bounds), dtype=bool)
         self._seen = np.zeros(len(self.meas_idx))
+        self._has_monitor = bool(controller.monitor_names)
         self.k = 0
 
     def reset(self) -> None:

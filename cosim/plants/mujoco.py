@@ -81,6 +81,8 @@ class MujocoPlant:
         self._integrate = INTEGRATE[integrator]
         self._actuators = actuators
         self._step_first = not any(act.feedthrough for act in actuators)
+        self._live = [(i, act) for i, act in enumerate(actuators) if not act.inert]
+        self._opt = model.opt
         self._commands = [0.0] * len(actuators)
         self._outputs = [0.0] * len(actuators)  # in data.ctrl since the last forward pass
         self._n_steps = len(inputs.time)
@@ -143,7 +145,9 @@ class MujocoPlant:
 
     def _set_outputs(self) -> bool:
         """Write each actuator's output for its held command into ``data.ctrl``; True if any
-        changed since the last call."""
+        changed since the last call (inert actuators stay at the zero of ``reset``)."""
+        if not self._live:
+            return False
         outputs = [act.output(c) for act, c in zip(self._actuators, self._commands, strict=True)]
         if outputs == self._outputs:
             return False
@@ -152,10 +156,11 @@ class MujocoPlant:
         return True
 
     def advance(self, n_steps: int) -> None:
-        m, d, dt = self.model, self.data, self.dt
-        n = len(self._actuators)
-        stepped = list(zip(self._actuators, self._commands, strict=True))
-        m.opt.disableflags |= _NO_SENSORS  # sensors are read only by measure
+        m, d, dt, opt = self.model, self.data, self.dt, self._opt
+        commands = self._commands
+        stepped = [(act, commands[i], i) for i, act in self._live]
+        vel = d.actuator_velocity
+        opt.disableflags |= _NO_SENSORS  # sensors are read only by measure
         try:
             for _ in range(n_steps):
                 if self._fresh:  # measure's forward pass is this step's
@@ -168,13 +173,13 @@ class MujocoPlant:
                     self._set_inputs(self.step_index)
                     self._set_outputs()
                     mujoco.mj_step(m, d)
-                for (act, command), rel_vel in zip(
-                    stepped, d.actuator_velocity[:n].tolist(), strict=True
-                ):
-                    act.step(dt, command, rel_vel)
+                if stepped:
+                    rel_vel = vel.tolist()
+                    for act, command, i in stepped:
+                        act.step(dt, command, rel_vel[i])
                 self.step_index += 1
         finally:
-            m.opt.disableflags &= ~_NO_SENSORS
+            opt.disableflags &= ~_NO_SENSORS
         self._check()
 
     # -- hooks ----------------------------------------------------------------------------
