@@ -227,3 +227,23 @@ def test_multibody_runs_10_s_without_warnings(ref_a_multibody, test_mode):
     if test_mode == "road":
         assert plant.data.qvel[0] == pytest.approx(speed, rel=0.01)
         assert np.ptp(y[:, plant.measurement_names.index("road_fl")]) > 0.015
+
+
+@pytest.mark.parametrize("name", ["multibody-passive-iso-c-50kmh", "multibody-fuzzy-iso-c-50kmh"])
+def test_measuring_from_the_steps_forward_pass_changes_no_bit(name):
+    """Without actuator feedthrough the multibody plant reads its measurements from the forward
+    pass of the interval's first ``mj_step`` (no ``mj_forward`` of its own): the records must
+    be those of the plain path (``mj_forward``, then integrate) to the last bit."""
+    from cosim import run, scenario
+
+    records = []
+    for step_first in (True, False):
+        scen, source = scenario.load(name, ["sim.duration=0.2"])
+        sim = run.build(scen, source)
+        assert sim.plant._step_first
+        sim.plant._step_first = step_first
+        records.append(run.execute(sim))
+    fast, plain = records
+    assert fast.status == plain.status == "ok"
+    np.testing.assert_array_equal(fast.measurements, plain.measurements)
+    np.testing.assert_array_equal(fast.commands, plain.commands)

@@ -10,13 +10,15 @@ velocity stage).
 ``data.qacc`` is a blend of the stages) with the actuator outputs of the commands held so far (an
 accelerometer sampled just before the new command). Two ways, same numbers:
 
-- no actuator has feedthrough (none, lag, hydraulic): the new command cannot change the coming
-  step's forces, so ``measure`` runs that step's ``mj_step`` itself and reads its forward pass
-  (``mj_step`` integrates after computing the sensors and leaves them as they were); the
-  interval then needs only the actuator updates for that step. No extra MuJoCo work;
-- otherwise (ideal actuators): ``measure`` runs ``mj_forward``; the interval's first step reuses
-  it and only integrates, after recomputing the acceleration stage if a new command changed
-  ``data.ctrl``.
+- no actuator has feedthrough (none, lag, hydraulic), the plant measures only forward-pass
+  results (``measures_forward_pass``: the multibody car's sensors) and the integrator is not
+  RK4 (its stages overwrite kinematics and velocities): the new command cannot change the
+  coming step's forces, so ``measure`` runs that step's ``mj_step`` itself and reads its
+  forward pass (``mj_step`` integrates after it and leaves it as it was); the interval then
+  needs only the actuator updates for that step. No extra MuJoCo work;
+- otherwise: ``measure`` runs ``mj_forward``; the interval's first step reuses it and only
+  integrates, after recomputing the acceleration stage if a new command changed ``data.ctrl``
+  (an ideal actuator).
 
 Divergence (checked after each ``advance``): non-finite ``qpos``/``qvel``, a new MuJoCo warning,
 a loop-closure violation above ``CLOSURE_LIMIT_M`` or a tire penetration above
@@ -61,6 +63,9 @@ class MujocoPlant:
     measurement_names: tuple[str, ...]
     command_names: tuple[str, ...]
     static_tire_load: dict[str, float]
+    #: whether ``_measure`` reads only what the forward pass computes and integration leaves as
+    #: it was (sensors, kinematics, actuator velocities; not ``qpos``/``qvel``/``qacc``)
+    measures_forward_pass = False
 
     def __init__(
         self,
@@ -80,7 +85,11 @@ class MujocoPlant:
         self.warning_count = 0
         self._integrate = INTEGRATE[integrator]
         self._actuators = actuators
-        self._step_first = not any(act.feedthrough for act in actuators)
+        self._step_first = (
+            self.measures_forward_pass
+            and integrator != "rk4"
+            and not any(act.feedthrough for act in actuators)
+        )
         self._live = [(i, act) for i, act in enumerate(actuators) if not act.inert]
         self._opt = model.opt
         self._commands = [0.0] * len(actuators)
@@ -389,6 +398,8 @@ class MultibodyPlant(MujocoPlant):
     (``[multibody.road_mode]``) sets drive/brake torques to follow ``speed_profile``; once the
     profile has stopped, the brakes resist wheel rotation either way.
     """
+
+    measures_forward_pass = True
 
     def __init__(
         self,
