@@ -164,6 +164,14 @@ def _tradeoff_cells(base: Run, run: Run) -> list[float]:
     return [p_travel, a_travel, p_tire, a_tire, peak, force]
 
 
+def _tradeoff_table(case: str, pairs: list[tuple]) -> Table:
+    """The trade-off of each ``(case value, passive run, active run)``, worst corner."""
+    table = Table("tradeoff", [case, *TRADEOFF_COLUMNS])
+    for value, base, run in pairs:
+        table.rows.append([value, *_tradeoff_cells(base, run)])
+    return table
+
+
 def study_a(out: Path, quick: bool) -> list[Table]:
     duration = 4.0 if quick else None
     runs = {
@@ -292,10 +300,13 @@ def study_b(out: Path, quick: bool) -> list[Table]:
             speed.rows.append(
                 [label, ctrl, worst, "largest at the lowest speed (20 km/h)", _yes(worst == 20.0)]
             )
+    tradeoff = _tradeoff_table(
+        "speed km/h", [(v, runs[("passive", v)], runs[("lqr", v)]) for v in _B_SPEEDS]
+    )
     lumped = runs[("passive", 20.0)].sim.plant.lumped
     mode_t, shape_t = _modes_b(lumped, quick)
     _plot_b(runs, lumped, out)
-    return [bump, speed, mode_t, shape_t]
+    return [bump, tradeoff, speed, mode_t, shape_t]
 
 
 def _modes_b(lumped, quick: bool) -> tuple[Table, Table]:
@@ -467,7 +478,8 @@ def study_d(out: Path, quick: bool) -> list[Table]:
     table = Table(
         "comfort",
         ["input", "spring", "controller", "a_w Wk (m/s^2)", "label (Wk)", "a_w Wd (m/s^2)",
-         "label (Wd)", "published a_w (Wd)", "published label", "Wd vs published %"],
+         "label (Wd)", "published a_w (Wd)", "published label", "Wd vs published %",
+         "travel RMS (m)", "tire-load ratio RMS", "peak |force| (N)", "RMS force (N)"],
     )  # fmt: skip
     runs = {}
     for inp, key in _D_INPUTS:
@@ -479,7 +491,7 @@ def study_d(out: Path, quick: bool) -> list[Table]:
                 versus = None if pub is None else 100.0 * (wd / pub - 1.0)
                 table.rows.append(
                     [inp, spring, ctrl, wk, comfort_label(wk), wd, comfort_label(wd), pub,
-                     pub_label, versus]
+                     pub_label, versus, *_tradeoff(run)]
                 )  # fmt: skip
     fig, axes = plt.subplots(2, len(_D_INPUTS), figsize=(15, 6), sharex="col")
     for j, (inp, _) in enumerate(_D_INPUTS):
@@ -540,7 +552,11 @@ def study_e(out: Path, quick: bool) -> list[Table]:
         ax.set_ylabel(unit)
     axes[0, 0].legend(fontsize=7)
     _save(fig, out, "E_time.png")
-    return [p2p, settle]
+    tradeoff = _tradeoff_table("road", [("three bumps", passive, active)])
+    tradeoff.columns += ["active seat peak |force| (N)", "active seat RMS force (N)"]
+    seat_force = active["act_force_seat"]
+    tradeoff.rows[0] += [float(np.abs(seat_force).max()), rms(seat_force)]
+    return [p2p, tradeoff, settle]
 
 
 STUDIES: dict[str, Study] = {
@@ -613,7 +629,9 @@ lowers the peak-to-peak of body displacement, front wheel displacement and pitch
 speed, as claimed. The largest displacement is at 20 km/h for body and front wheel, as the
 source finds; pitch, however, peaks at 30 km/h (a disagreement, reported as is). The MuJoCo lumped
 model's finite-difference modes equal the linear twin's to 1e-8 % (the same equations in two
-solvers); the multibody car is not part of Ref B.""",
+solvers); the multibody car is not part of Ref B. The price of the LQR (tradeoff table): 1.5-1.8
+times the passive suspension travel RMS and the 5 kN force limit reached on the bump, while the
+dynamic tire load falls to a quarter.""",
     "C": """Ref C's labels "spring"/"damping" are swapped in the source; read by units (passive
 b = 1860 N s/m, k = 14 384 N/m; sky-hook reference b_sky = 3000 N s/m, k = 15 000 N/m). The rule
 table is used as printed (it disagrees with the prose on NB/NS). The step is an ideal 0.1 m
@@ -651,7 +669,9 @@ passive holds in every case and in both weightings; our passive braking case is 
 above the published value: the source's road frequency during braking and its vehicle are not
 known, and the LQR weights are the scenarios' (tuned against passive, not toward these values).
 Braking case 2 (60 -> 20 km/h in 3.5 s, 5723.75 N m) has no published a_w; its LQR uses the
-case 1 weights.""",
+case 1 weights. The trade-off columns: the LQR uses up to its 5 kN limit; on the step it adds
+35-55 % travel and up to 15 % tire load, while in braking it holds the pitch and cuts the travel
+(the braking travel of 60-250 mm RMS follows from the implausible CG height).""",
     "E": """Ref E's rear-wheel bump times are garbled; the rear wheels meet the front bumps
 wheelbase/speed later (36 km/h assumed). Damping values are used as printed. The source's
 passive peak-to-peaks cannot come from a 5 mm bump on these parameters: a linear car with
@@ -663,7 +683,9 @@ controller (the source's gains; sliding surfaces `s = de + c*e` as documented in
 `controllers/supertwisting.py`) with lambda = 1 on the wheels barely acts on them, so the
 wheel peak-to-peaks are unchanged; seat and roll improve about 60 %, heave 27 %, pitch about
 1 %. Settling times use a band of 2 % of each record's peak-to-peak about the final value,
-measured from t = 0 and from the last front bump (5.0 s).""",
+measured from t = 0 and from the last front bump (5.0 s). The super-twisting controller needs
+little (tradeoff table: 14 N peak at the wheels, 24 N at the seat) and leaves travel and tire
+load as they are.""",
 }
 
 

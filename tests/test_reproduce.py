@@ -39,7 +39,7 @@ def _matches_committed(study: str, tables: set[str], tmp_path) -> dict:
 
 
 def test_study_e_matches_committed_tables(tmp_path):
-    _matches_committed("E", {"peak_to_peak", "settling"}, tmp_path)
+    _matches_committed("E", {"peak_to_peak", "tradeoff", "settling"}, tmp_path)
 
 
 def test_study_c_matches_committed_tables_and_fuzzy_beats_passive(tmp_path):
