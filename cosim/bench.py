@@ -148,8 +148,8 @@ def sweep_efficiency(sweep: str = "speeds-roads-controllers", workers: int = 2) 
                     run_sweep(spec_path, out, scheduler=cluster.scheduler_address, progress=False)
                     if i > 0:  # the first pass warms the workers up
                         best[j] = min(best[j], time.perf_counter() - start)
-    finally:
-        for client, cluster in clusters:
+    finally:  # in reverse: each cluster restores the log level it found (see silence_logs)
+        for client, cluster in reversed(clusters):
             client.close()
             cluster.close()
     return {
