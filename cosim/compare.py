@@ -13,12 +13,14 @@ What ``compare`` runs and writes into ``out_dir``:
 - **frequency responses** of the passive car on the four-post rig (controller and actuators left
   out: the twin's analytic response is open loop): one random road (Gaussian white noise,
   4th-order Butterworth low-pass at ``FRF_CUTOFF_HZ``, faded in over ``FRF_FADE_S``, scaled to a
-  peak of ``FRF_AMPLITUDE_M``) under all wheels in phase (heave excitation; on the half car it
-  excites pitch too), held over each exchange interval T and fed as ``PlantInputs`` (road rate:
-  the backward difference over T). H1 = Pxy/Pxx (Welch, Hann, 50 % overlap) against the
+  peak of ``FRF_AMPLITUDE_M``) under the wheels in each pattern the car can take: heave (all in
+  phase: heave acceleration, travel, tire loads), pitch (rear in antiphase to front: pitch
+  acceleration) and roll (right in antiphase to left: roll acceleration), one rig run each,
+  held over each exchange interval T and fed as ``PlantInputs`` (road rate: the backward
+  difference over T). H1 = Pxy/Pxx (whole periods, rectangular window) against the
   ZOH-discretised twin evaluated on the unit circle, ``C (zI - Ad)^-1 Bd g(z) + D g(z)`` with
-  ``g(z)`` the in-phase road + ``(1 - 1/z)/T`` road-rate combination: exactly the sampled system
-  the plant runs. Its gap to the continuous ``C (jwI - A)^-1 B + D`` is reported too;
+  ``g(z)`` the pattern's road + ``(1 - 1/z)/T`` road-rate combination: exactly the sampled
+  system the plant runs. Its gap to the continuous ``C (jwI - A)^-1 B + D`` is reported too;
 - **modes** from ``cosim.linearize`` (``mjd_transitionFD``) about static equilibrium: the
   eigenvalues with positive imaginary part below ``MODE_MAX_HZ``, each assigned to the DOF group
   holding most of its kinetic energy ``Re(phi_g^H M_gg phi_g)`` (lumped: one group per DOF;
@@ -187,22 +189,48 @@ def h1_estimate(x: np.ndarray, y: np.ndarray, dt: float) -> tuple[np.ndarray, np
     return f, pxy / np.where(pxx > 0, pxx, np.inf)
 
 
-def in_phase_input(lumped: LumpedModel, n_inputs_total: int, z: complex, dt: float) -> np.ndarray:
-    """Input vector of the twin for one unit road under every wheel, in phase, at ``z``:
-    road columns 1, road-rate columns the backward difference ``(1 - 1/z)/dt``."""
+#: FRF input patterns: the road's sign under each corner (front/rear from the corner name's
+#: first letter, left/right from its last, two-letter names only) and the outputs they excite
+PATTERN_OUTPUTS = {"heave": None, "pitch": ("pitch_acc",), "roll": ("roll_acc",)}
+
+
+def pattern_weights(pattern: str, corners: tuple[str, ...]) -> dict[str, float] | None:
+    """Road sign per corner of ``pattern`` (heave: all +1; pitch: front +1, rear -1; roll: left
+    +1, right -1), or None where the corners cannot carry it (no rear axle, no left/right)."""
+    if pattern == "heave":
+        return dict.fromkeys(corners, 1.0)
+    if pattern == "pitch" and {c[:1] for c in corners} == {"f", "r"}:
+        return {c: 1.0 if c.startswith("f") else -1.0 for c in corners}
+    if pattern == "roll" and all(len(c) == 2 for c in corners):
+        return {c: 1.0 if c.endswith("l") else -1.0 for c in corners}
+    return None
+
+
+def road_input(
+    lumped: LumpedModel, n_inputs_total: int, z: complex, dt: float, weights=None
+) -> np.ndarray:
+    """Input vector of the twin for one unit road under each wheel times its ``weights`` (default
+    all in phase) at ``z``: road columns the weight, road-rate columns it times the backward
+    difference ``(1 - 1/z)/dt``."""
     g = np.zeros(n_inputs_total, dtype=complex)
     for c in lumped.corners:
-        g[lumped.inputs.index(corner_signal("road", c))] = 1.0
-        g[lumped.inputs.index(corner_signal("road_rate", c))] = (1.0 - 1.0 / z) / dt
+        w = 1.0 if weights is None else weights[c]
+        g[lumped.inputs.index(corner_signal("road", c))] = w
+        g[lumped.inputs.index(corner_signal("road_rate", c))] = w * (1.0 - 1.0 / z) / dt
     return g
 
 
 def twin_frf(
-    lumped: LumpedModel, dt: float, freqs: np.ndarray, outputs: list[str], discrete: bool = True
+    lumped: LumpedModel,
+    dt: float,
+    freqs: np.ndarray,
+    outputs: list[str],
+    discrete: bool = True,
+    weights: dict[str, float] | None = None,
 ) -> dict[str, np.ndarray]:
-    """Twin response of ``outputs`` to the in-phase road at ``freqs`` (Hz): the ZOH-discretised
-    twin on the unit circle (``discrete``) or the continuous ``C (jwI - A)^-1 B + D`` (road rate
-    = j*w*road)."""
+    """Twin response of ``outputs`` to the road under every wheel times ``weights`` (default in
+    phase) at ``freqs`` (Hz): the ZOH-discretised twin on the unit circle (``discrete``) or the
+    continuous ``C (jwI - A)^-1 B + D`` (road rate = j*w*road)."""
     sys = state_space(lumped)
     rows = [list(sys.output_labels).index(n) for n in outputs]
     if discrete:
@@ -217,22 +245,26 @@ def twin_frf(
     response = np.zeros((len(outputs), len(freqs)), dtype=complex)
     for k, p in enumerate(points):
         if discrete:
-            g = in_phase_input(lumped, b.shape[1], p, dt)
+            g = road_input(lumped, b.shape[1], p, dt, weights)
         else:
             g = np.zeros(b.shape[1], dtype=complex)
             for corner in lumped.corners:
-                g[lumped.inputs.index(corner_signal("road", corner))] = 1.0
-                g[lumped.inputs.index(corner_signal("road_rate", corner))] = p
+                w = 1.0 if weights is None else weights[corner]
+                g[lumped.inputs.index(corner_signal("road", corner))] = w
+                g[lumped.inputs.index(corner_signal("road_rate", corner))] = w * p
         response[:, k] = c @ np.linalg.solve(p * eye - a, b @ g) + d @ g
     return dict(zip(outputs, response, strict=True))
 
 
-def rig_frf_run(scenario: Scenario, source: Path | None, road: np.ndarray) -> dict[str, np.ndarray]:
-    """Passive MuJoCo plant on the rig under ``road`` (one sample per exchange interval, every
-    wheel in phase); returns the recorded columns."""
+def rig_frf_run(
+    scenario: Scenario, source: Path | None, road: np.ndarray, weights=None
+) -> dict[str, np.ndarray]:
+    """Passive MuJoCo plant on the rig under ``road`` (one sample per exchange interval) times
+    each corner's ``weights`` (default every wheel in phase); returns the recorded columns."""
     s = scenario.sim
     n_sub = round(s.interval / s.timestep)
     corners = scenario_corners(scenario)
+    signs = np.array([1.0 if weights is None else weights[c] for c in corners])
     rate = np.diff(road, prepend=road[0]) / s.interval
     per_step = np.repeat(road, n_sub)[: (len(road) - 1) * n_sub + 1]
     per_rate = np.repeat(rate, n_sub)[: len(per_step)]
@@ -240,8 +272,8 @@ def rig_frf_run(scenario: Scenario, source: Path | None, road: np.ndarray) -> di
     zeros = np.zeros(n)
     inputs = PlantInputs(
         time=np.arange(n) * s.timestep,
-        road=np.tile(per_step[:, None], (1, len(corners))),
-        road_rate=np.tile(per_rate[:, None], (1, len(corners))),
+        road=per_step[:, None] * signs,
+        road_rate=per_rate[:, None] * signs,
         pitch_moment=zeros,
         roll_moment=zeros,
         speed=zeros,
@@ -267,39 +299,58 @@ def scenario_corners(scenario: Scenario) -> tuple[str, ...]:
 def frequency_responses(
     scenario: Scenario, source: Path | None, lumped: LumpedModel
 ) -> tuple[dict, dict]:
-    """H1 of the MuJoCo rig against the twin; returns (json summary, curves for the figure)."""
+    """H1 of the MuJoCo rig against the twin, one rig run per input pattern the car can take
+    (``PATTERN_OUTPUTS``: heave -> heave acceleration, travel and tire loads; pitch -> pitch
+    acceleration; roll -> roll acceleration); signals of the pitch and roll patterns are keyed
+    ``<output>@<pattern>``. Returns (json summary, curves for the figure)."""
     dt = scenario.sim.interval
     road = periodic_random_road(dt, FRF_AMPLITUDE_M)
-    columns = rig_frf_run(scenario, source, road)
-    outputs = ["heave_acc", "pitch_acc"]
-    outputs += [corner_signal(s, c) for s in ("susp_travel", "tire_load") for c in lumped.corners]
-    outputs = [o for o in outputs if o in columns and o in lumped.outputs]
     freqs, _ = h1_estimate(road, road, dt)
-    reference = twin_frf(lumped, dt, freqs, outputs)
-    continuous = twin_frf(lumped, dt, freqs, outputs, discrete=False)
     band = (freqs >= BAND_HZ[0]) & (freqs <= BAND_HZ[1])
     summary: dict = {
         "input": f"one periodic random road (random-phase multisine, flat to {FRF_CUTOFF_HZ:g} Hz, "
-        f"peak {FRF_AMPLITUDE_M * 1e3:g} mm, period {period_samples(dt) * dt:g} s) under all "
-        "wheels in phase, passive car on the four-post rig",
+        f"peak {FRF_AMPLITUDE_M * 1e3:g} mm, period {period_samples(dt) * dt:g} s) under the "
+        "wheels in one of the patterns heave (all in phase), pitch (rear in antiphase to "
+        "front) and roll (right in antiphase to left), one rig run each, passive car on the "
+        "four-post rig",
         "estimator": f"H1 = Pxy/Pxx over {FRF_PERIODS} whole periods (rectangular window, no "
         "overlap), the first period left out",
-        "reference": "ZOH-discretised twin on the unit circle",
+        "reference": "ZOH-discretised twin on the unit circle, same pattern",
         "band_hz": list(BAND_HZ),
+        "patterns": [],
         "signals": {},
     }
-    curves = {"freqs": freqs, "mujoco": {}, "twin": reference}
-    for name in outputs:
-        _, estimate = h1_estimate(road, columns[name], dt)
-        gap = db(estimate[band]) - db(reference[name][band])
-        curves["mujoco"][name] = estimate
-        summary["signals"][name] = {
-            "max_abs_db_difference": float(np.max(np.abs(gap))),
-            "rms_db_difference": rms(gap),
-            "twin_zoh_vs_continuous_max_db": float(
-                np.max(np.abs(db(reference[name][band]) - db(continuous[name][band])))
-            ),
-        }
+    curves: dict = {"freqs": freqs, "mujoco": {}, "twin": {}}
+    for pattern, pattern_outputs in PATTERN_OUTPUTS.items():
+        weights = pattern_weights(pattern, lumped.corners)
+        if weights is None:
+            continue
+        if pattern_outputs is None:
+            outputs = ["heave_acc"]
+            outputs += [
+                corner_signal(s, c) for s in ("susp_travel", "tire_load") for c in lumped.corners
+            ]
+        else:
+            outputs = list(pattern_outputs)
+        columns = rig_frf_run(scenario, source, road, weights)
+        outputs = [o for o in outputs if o in columns and o in lumped.outputs]
+        if not outputs:
+            continue
+        summary["patterns"].append(pattern)
+        reference = twin_frf(lumped, dt, freqs, outputs, weights=weights)
+        continuous = twin_frf(lumped, dt, freqs, outputs, discrete=False, weights=weights)
+        for name in outputs:
+            key = name if pattern == "heave" else f"{name}@{pattern}"
+            _, estimate = h1_estimate(road, columns[name], dt)
+            gap = db(estimate[band]) - db(reference[name][band])
+            curves["mujoco"][key] = estimate
+            curves["twin"][key] = reference[name]
+            zoh_gap = db(reference[name][band]) - db(continuous[name][band])
+            summary["signals"][key] = {
+                "max_abs_db_difference": float(np.max(np.abs(gap))),
+                "rms_db_difference": rms(gap),
+                "twin_zoh_vs_continuous_max_db": float(np.max(np.abs(zoh_gap))),
+            }
     return summary, curves
 
 
@@ -614,6 +665,11 @@ def plot_time_and_psd(cols_mj, cols_tw, names, out_dir: Path) -> list[str]:
     return ["time_histories.png", "psd.png"]
 
 
+def pattern_of(key: str) -> str:
+    """The input pattern of an FRF signal key (``<output>`` heave, ``<output>@<pattern>``)."""
+    return key.split("@")[1] if "@" in key else "heave"
+
+
 def plot_frf(curves: dict, out_dir: Path) -> str:
     f = curves["freqs"]
     keep = (f > 0.2) & (f < FRF_CUTOFF_HZ)  # the multisine excites nothing above its cut-off
@@ -623,7 +679,7 @@ def plot_frf(curves: dict, out_dir: Path) -> str:
         ax.semilogx(f[keep], db(curves["twin"][name][keep]), label="twin (analytic)")
         ax.semilogx(f[keep], db(curves["mujoco"][name][keep]), "--", label="mujoco (H1)")
         ax.axvspan(*BAND_HZ, color="0.9", zorder=0)
-        ax.set_title(f"road -> {name} (dB)", fontsize=9)
+        ax.set_title(f"road ({pattern_of(name)}) -> {name.split('@')[0]} (dB)", fontsize=9)
         ax.set_xlabel("f (Hz)")
         ax.grid(True, which="both")
     axes[0].legend()
@@ -822,13 +878,14 @@ def report_markdown(r: dict) -> str:
         "",
     ]
     lines += _table(
-        ["road ->", "max abs diff (dB)", "RMS diff (dB)", "twin ZOH vs continuous (dB)"],
+        ["input pattern", "road ->", "max abs diff (dB)", "RMS diff (dB)",
+         "twin ZOH vs continuous (dB)"],
         [
-            [n, _g(st["max_abs_db_difference"], 3), _g(st["rms_db_difference"], 3)]
-            + [_g(st["twin_zoh_vs_continuous_max_db"], 3)]
+            [pattern_of(n), n.split("@")[0], _g(st["max_abs_db_difference"], 3)]
+            + [_g(st["rms_db_difference"], 3), _g(st["twin_zoh_vs_continuous_max_db"], 3)]
             for n, st in frf["signals"].items()
         ],
-    )
+    )  # fmt: skip
     lines += ["", "![FRF](frf.png)", "", "## Modes", "", _MODE_METHOD, ""]
     rows = []
     before = r.get("modes_vehicle_table_twin")
@@ -1012,7 +1069,8 @@ def findings(r: dict) -> list[str]:
         f"Body (heave) acceleration: rel RMS error {heave['rel_rms_error']:.3g}, correlation "
         f"{heave['correlation']:.6f}.",
         f"FRFs: road -> heave_acc within {frf['heave_acc']['max_abs_db_difference']:.3g} dB over "
-        f"the band; the largest gap is road -> {worst} ({gap['max_abs_db_difference']:.3g} dB).",
+        f"the band; the largest gap is road ({pattern_of(worst)}) -> {worst.split('@')[0]} "
+        f"({gap['max_abs_db_difference']:.3g} dB).",
     ]
     matched = [m for m in r["modes"] if "rel_error_hz" in m]
     if matched:

@@ -19,6 +19,7 @@ from cosim.compare import (
     match_modes,
     multibody_mapping,
     multibody_twin,
+    pattern_weights,
     periodic_random_road,
     twin_frf,
 )
@@ -64,19 +65,28 @@ def test_fd_linearisation_modes_of_the_lumped_half_car_match_the_twin(half_twin)
         assert abs(row["rel_error_damping"]) < 5e-3
 
 
-def test_h1_estimate_on_the_twin_matches_its_analytic_response(half_twin):
+@pytest.mark.parametrize(
+    ("pattern", "names"),
+    [("heave", ["heave_acc", "susp_travel_f", "tire_load_r"]), ("pitch", ["pitch_acc"])],
+)
+def test_h1_estimate_on_the_twin_matches_its_analytic_response(half_twin, pattern, names):
+    """The twin simulated in the time domain under the pattern's road (pitch: the rear in
+    antiphase), estimated by H1, against its analytic response to the same pattern."""
     dt = 1e-3
     road = periodic_random_road(dt, 0.005)
+    weights = pattern_weights(pattern, half_twin.corners)
+    assert weights == ({"f": 1.0, "r": 1.0} if pattern == "heave" else {"f": 1.0, "r": -1.0})
     dtwin = discretize(state_space(half_twin), dt)
     u = np.zeros((len(road), len(dtwin.inputs)))
     for c in half_twin.corners:
-        u[:, dtwin.inputs.index(f"road_{c}")] = road
-        u[:, dtwin.inputs.index(f"road_rate_{c}")] = np.diff(road, prepend=road[0]) / dt
+        u[:, dtwin.inputs.index(f"road_{c}")] = weights[c] * road
+        u[:, dtwin.inputs.index(f"road_rate_{c}")] = (
+            weights[c] * np.diff(road, prepend=road[0]) / dt
+        )
     y = simulate(dtwin, u)
-    names = ["heave_acc", "susp_travel_f", "tire_load_r"]
     freqs, _ = h1_estimate(road, road, dt)
     band = (freqs >= BAND_HZ[0]) & (freqs <= BAND_HZ[1])
-    reference = twin_frf(half_twin, dt, freqs, names)
+    reference = twin_frf(half_twin, dt, freqs, names, weights=weights)
     for name in names:
         _, estimate = h1_estimate(road, y[:, dtwin.outputs.index(name)], dt)
         assert np.max(np.abs(db(estimate[band]) - db(reference[name][band]))) < 0.1
@@ -114,6 +124,11 @@ def test_multibody_compare_writes_a_finite_report(tmp_path):
     numbers += [m["mujoco_hz"] for m in result["modes"]]
     assert all(math.isfinite(x) for x in numbers)
     assert {m["class"] for m in result["modes"]} >= {"heave", "pitch", "roll", "wheel_front"}
+    # issue 6: at +-5 mm the body-acceleration FRFs agree with the K&C twin within about 1 dB
+    # over 0.5-15 Hz, each under the input pattern that excites it
+    assert result["frf"]["patterns"] == ["heave", "pitch", "roll"]
+    for key in ("heave_acc", "pitch_acc@pitch", "roll_acc@roll"):
+        assert result["frf"]["signals"][key]["max_abs_db_difference"] < 1.0, key
 
 
 def test_multibody_twin_from_kc_and_effective_unsprung_masses_matches_the_modes(tmp_path):
