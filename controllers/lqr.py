@@ -77,13 +77,13 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from types import SimpleNamespace
 
 import control
 import numpy as np
 from scipy import linalg
 
 from controllers.base import ControllerContext, corner_signal
+from cosim.linearization import load_linearization
 from cosim.params import ParameterSet, classify
 from cosim.twin import LumpedModel, build_lumped, state_space
 
@@ -151,28 +151,18 @@ def design_gain(
 REDUCTION_MAX_HZ = 60.0  # modes kept by the reduction lie below this (as ``cosim compare``'s)
 
 
-def read_linearisation(path) -> SimpleNamespace:
-    """A ``cosim linearize`` export (``.npz``) as arrays ``a, b, c, d, mass`` and name tuples
-    ``states, inputs, outputs`` (the fields of ``cosim.linearize.Linearization``)."""
-    with np.load(path) as f:
-        return SimpleNamespace(
-            a=f["A"],
-            b=f["B"],
-            c=f["C"],
-            d=f["D"],
-            mass=f["M"],
-            states=tuple(str(s) for s in f["states"]),
-            inputs=tuple(str(s) for s in f["inputs"]),
-            outputs=tuple(str(s) for s in f["outputs"]),
-        )
-
-
 def dof_groups(positions: tuple[str, ...], lumped: LumpedModel) -> dict[str, list[int]]:
     """DOF indices per modal-energy group: one per DOF when ``positions`` are the twin's DOFs
-    (a lumped model), else the multibody groups (module docstring; joint names end in their
-    corner, e.g. ``lca_fl`` or ``spin_fl``, the chassis free joint is ``chassis_<axis>``)."""
+    (a lumped model), else ``multibody_dof_groups``."""
     if tuple(positions) == lumped.dofs:
         return {name: [i] for i, name in enumerate(positions)}
+    return multibody_dof_groups(positions, lumped.corners)
+
+
+def multibody_dof_groups(positions: tuple[str, ...], corners) -> dict[str, list[int]]:
+    """The multibody groups (module docstring): chassis heave, pitch, roll, horizontal, and per
+    corner every joint whose name ends in it (e.g. ``lca_fl``, ``spin_fl``; the chassis free
+    joint is ``chassis_<axis>``)."""
     index = {name: i for i, name in enumerate(positions)}
     groups = {
         "heave": [index["chassis_z"]],
@@ -180,7 +170,7 @@ def dof_groups(positions: tuple[str, ...], lumped: LumpedModel) -> dict[str, lis
         "roll": [index["chassis_rx"]],
         "horizontal": [index[f"chassis_{a}"] for a in ("x", "y", "rz")],
     }
-    for c in lumped.corners:
+    for c in corners:
         groups[f"wheel_{c}"] = [i for i, n in enumerate(positions) if c in n.split("_")[-2:]]
     return groups
 
@@ -227,8 +217,8 @@ def _conjugate_pairs(lam: np.ndarray, modes: list[dict]) -> list[int]:
 
 
 def reduce_to_twin_states(lin, lumped: LumpedModel) -> ReducedModel:
-    """Modal truncation of the linearisation ``lin`` (fields of ``read_linearisation``) to the
-    measured twin state of ``lumped`` (module docstring)."""
+    """Modal truncation of the linearisation ``lin`` (a ``cosim.linearization.Linearization``)
+    to the measured twin state of ``lumped`` (module docstring)."""
     a, mass = np.asarray(lin.a), np.asarray(lin.mass)
     nv = mass.shape[0]
     groups = dof_groups(lin.states[:nv], lumped)
@@ -346,7 +336,7 @@ def linearisation(path, lumped: LumpedModel) -> control.StateSpace:
     """A ``cosim linearize`` export as a named state space in the twin's states: as it is for a
     lumped model, else ``reduce_to_twin_states``' 7-mode model (the gain the controller applies
     on a multibody export is ``design_on_linearisation``'s, refined on the unmeasured modes)."""
-    lin = read_linearisation(path)
+    lin = load_linearization(path)
     if tuple(lin.states) != tuple(state_space(lumped).state_labels):
         return reduce_to_twin_states(lin, lumped).system
     return control.ss(
@@ -513,7 +503,7 @@ def from_config(cfg: dict, ctx: ControllerContext) -> LQR:
         raise ValueError("lqr: gain scheduling is designed on the twin (no model_file/linearize)")
     if model_file is not None or scenario is not None:
         lin = (
-            read_linearisation(model_file)
+            load_linearization(model_file)
             if model_file is not None
             else scenario_linearisation(scenario, ctx)
         )

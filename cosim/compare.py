@@ -62,7 +62,8 @@ from controllers import lqr  # noqa: E402
 from controllers.base import corner_signal  # noqa: E402
 from controllers.passive import Passive  # noqa: E402
 from cosim.kinematics import run_kinematics  # noqa: E402
-from cosim.linearize import Linearization, linearize_scenario, rig_plant  # noqa: E402
+from cosim.linearization import Linearization  # noqa: E402
+from cosim.linearize import linearize_scenario, rig_plant  # noqa: E402
 from cosim.loop import run as run_loop  # noqa: E402
 from cosim.metrics import psd, rms  # noqa: E402
 from cosim.mjcf import multibody as mb  # noqa: E402
@@ -360,20 +361,11 @@ def db(h: np.ndarray) -> np.ndarray:
 
 # -- modes ------------------------------------------------------------------------------------
 def dof_groups(scenario: Scenario, lin: Linearization) -> dict[str, list[int]]:
-    """DOF indices per group (see the module docstring)."""
+    """DOF indices per group (see the module docstring): ``controllers.lqr.dof_groups``."""
     positions = lin.states[: lin.mass.shape[0]]
     if scenario.vehicle.model != "multibody":
         return {name: [i] for i, name in enumerate(positions)}
-    index = {name: i for i, name in enumerate(positions)}
-    groups = {
-        "heave": [index["chassis_z"]],
-        "pitch": [index["chassis_ry"]],
-        "roll": [index["chassis_rx"]],
-        "horizontal": [index[f"chassis_{a}"] for a in ("x", "y", "rz")],
-    }
-    for c in mb.CORNERS:
-        groups[f"wheel_{c}"] = [i for i, n in enumerate(positions) if c in n.split("_")[-2:]]
-    return groups
+    return lqr.multibody_dof_groups(positions, mb.CORNERS)
 
 
 mode_class = lqr.mode_class

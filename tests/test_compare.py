@@ -23,7 +23,8 @@ from cosim.compare import (
     periodic_random_road,
     twin_frf,
 )
-from cosim.linearize import linearize, linearize_scenario, load_linearization
+from cosim.linearization import load_linearization
+from cosim.linearize import linearize, linearize_scenario
 from cosim.params import load_params
 from cosim.scenario import load
 from cosim.twin import build_lumped, discretize, simulate, state_space

@@ -85,11 +85,12 @@ def test_reduction_of_a_lumped_export_reproduces_the_twin_gain(tmp_path):
     """Forced through the multibody path (modal truncation in measured coordinates), the lumped
     half car's export keeps all 4 modes with C_m = I: the reduced model is A itself and its LQR
     gain equals ``design_gain`` on the hand-derived twin."""
-    from controllers.lqr import read_linearisation, reduce_to_twin_states
+    from controllers.lqr import reduce_to_twin_states
+    from cosim.linearization import load_linearization
 
     path = tmp_path / "half.npz"
     assert main(["linearize", "half-passive-iso-c-50kmh", "--out", str(path)]) == 0
-    lin = read_linearisation(path)
+    lin = load_linearization(path)
     lumped = build_lumped(load_params("ref_a_half"), "half")
     reduced = reduce_to_twin_states(lin, lumped)
     assert [m["class"] for m in reduced.kept] == ["heave", "pitch", "wheel_rear", "wheel_front"]
