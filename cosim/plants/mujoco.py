@@ -20,9 +20,10 @@ accelerometer sampled just before the new command). Two ways, same numbers:
   integrates, after recomputing the acceleration stage if a new command changed ``data.ctrl``
   (an ideal actuator).
 
-Divergence (checked after each ``advance``): non-finite ``qpos``/``qvel``, a new MuJoCo warning,
-a loop-closure violation above ``CLOSURE_LIMIT_M`` or a tire penetration above
-``PENETRATION_LIMIT_M`` raise ``SimulationDiverged``.
+Divergence (checked after each ``advance``): a new MuJoCo warning (among them ``mj_step``'s
+bad-qpos/qvel/qacc checks), a loop-closure violation above ``CLOSURE_LIMIT_M`` or a tire
+penetration above ``PENETRATION_LIMIT_M`` raise ``SimulationDiverged``; a non-finite state also
+shows in the next measurements, which the master checks.
 """
 
 from __future__ import annotations
