@@ -189,15 +189,18 @@ class Master:
             cause = _out_of_bounds(row, self.bounds, plant.measurement_names)
             raise SimulationDiverged(k * self.interval, cause)
         seen = self._seen
-        np.take(rec.measurements[k - self.delay if k > self.delay else 0], self.meas_idx, out=seen)
-        if self.noise is not None:
-            seen += self.noise[k]
+        if len(seen):
+            source = rec.measurements[k - self.delay if k > self.delay else 0]
+            np.take(source, self.meas_idx, out=seen)
+            if self.noise is not None:
+                seen += self.noise[k]
         command = self.command
         command[self.cmd_idx] = self.controller.step(
             k * self.interval, seen.tolist(), self.interval
         )
         rec.commands[k] = command
-        rec.monitor[k] = self.controller.monitor
+        if self._has_monitor:
+            rec.monitor[k] = self.controller.monitor
         rec.n = k + 1
         if k < self.n_exchanges:
             plant.apply(command)
