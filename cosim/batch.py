@@ -7,10 +7,22 @@ a block of exchanges per car at a time. Each car keeps the semantics of ``cosim.
 record is bit-identical to running it alone; a diverged car stops, the others go on. All cars
 share one exchange grid: the same exchange interval and duration (physics timesteps may differ).
 
-Threads pay off only where the plant holds the GIL little: MuJoCo releases it inside each
-``mj_*`` call, and every release hands it over to the other thread, which then sleeps until it
-is back. ``MujocoPlant.advance`` therefore makes one ``mj_step`` per physics step (and
-``measure`` one ``mj_forward`` per exchange) with a few microseconds of Python around it.
+Two ways to step them, same records:
+
+- **lockstep** (multibody cars on the four-post rig whose actuators have no feedthrough, the
+  plants' step-first case, and no pose capture): one ``mujoco.batch.Batch`` holds every car's
+  state and steps them all with one call per physics step on ``threads`` threads inside MuJoCo
+  (bit-identical to one MjData per car). Between those calls this thread sets each car's pad
+  heights (one array operation for all) and actuator forces, and at each exchange reads every
+  car's measurements from the batch's sensor rows and runs its controller. Each exchange checks
+  MuJoCo's warnings of every car; the loop-closure and tire-penetration checks run on a copy of
+  the car's MjData every ``CHECK_EVERY`` exchanges and at the end (solo runs check every
+  exchange, so ``closure_violation_max_m`` is the maximum over those samples);
+- **threads** otherwise: the cars are split into ``threads`` groups, one worker thread per group
+  runs the master loop for its cars, a block of exchanges per car at a time. MuJoCo releases the
+  GIL inside each ``mj_*`` call, and every release hands it to the other thread, which must then
+  be woken to take it back: this pays less.
+
 ``bench_batch`` measures the throughput.
 """
 
@@ -21,9 +33,17 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, wait
 
+import mujoco
+import numpy as np
+from mujoco import batch as mj_batch
+
 from cosim import run, scenario
 from cosim.errors import SimulationDiverged
 from cosim.loop import Interrupted, Master, Record, interruptible
+from cosim.plants.mujoco import MultibodyPlant
+
+#: exchanges between a lockstep batch's loop-closure and tire-penetration checks
+CHECK_EVERY = 10
 
 
 def _run_group(
@@ -47,12 +67,146 @@ def _run_group(
         car.record.loop_wall_time_s = time.perf_counter() - start
 
 
-def run_batch(sims: list[run.Simulation], threads: int = 2, block: int = 50) -> list[Record]:
-    """Co-simulate ``sims`` together in ``threads`` worker threads; one record per sim, in order.
+class _BatchedCar:
+    """The Plant protocol for one car of a lockstep batch: measurements from the batch's rows,
+    commands kept for the actuator updates; the batch steps every car together."""
 
-    A worker steps each of its cars ``block`` exchanges before the next car (``block = 1``: all
-    cars exchange by exchange); larger blocks keep a car's data in cache (64 multibody cars:
-    about 1.3x the throughput of ``block = 1`` at 50). Records do not depend on ``block``.
+    def __init__(self, lockstep: _Lockstep, index: int):
+        plant = lockstep.plants[index]
+        self.plant, self.dt = plant, plant.dt
+        self.measurement_names, self.command_names = plant.measurement_names, plant.command_names
+        self._lockstep, self._index = lockstep, index
+
+    def reset(self) -> None:
+        """The batch holds the state of the reset plant."""
+
+    def measure(self, out: np.ndarray) -> None:
+        self._lockstep.measure(self._index, out)
+
+    def apply(self, commands: np.ndarray) -> None:
+        self.plant._commands = commands.tolist()
+
+    def advance(self, n_steps: int) -> None:
+        """The batch advances every car (``_Lockstep.run``)."""
+
+
+class _Lockstep:
+    """Multibody rig cars in one ``mujoco.batch.Batch`` (module docstring)."""
+
+    @staticmethod
+    def suits(sims: list[run.Simulation]) -> bool:
+        plants = [sim.plant for sim in sims]
+        return all(
+            isinstance(p, MultibodyPlant)
+            and p.test_mode == "rig"
+            and p._step_first
+            and p.dt == plants[0].dt
+            and len(p.pose_positions) == 0
+            and p.model.nsensordata == plants[0].model.nsensordata
+            for p in plants
+        )
+
+    def __init__(self, sims: list[run.Simulation], threads: int):
+        self.plants = plants = [sim.plant for sim in sims]
+        self.batch = b = mj_batch.Batch(plants[0].model, len(plants), threads, persistent=True)
+        b.set_models([p.model for p in plants])
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        for i, plant in enumerate(plants):
+            plant.reset()
+            mujoco.mj_getState(plant.model, plant.data, b.state[i], spec)
+        self.sensordata, self.velocity = b.bind("sensordata"), b.bind("actuator_velocity")
+        self.mocap, self.ctrl = b.bind("mocap_pos"), b.bind("ctrl")
+        self.roads = np.array([p._rig_road_rows for p in plants])  # (car, step, corner)
+        self.half = np.array([p._half_z for p in plants])[:, None]
+        self.live = [i for i, p in enumerate(plants) if p._live]
+        self.masters = [run.master(sim, _BatchedCar(self, i)) for i, sim in enumerate(sims)]
+
+    def measure(self, i: int, out: np.ndarray) -> None:
+        plant = self.plants[i]
+        n = plant._n_model_measurements
+        plant._measure(out[:n], self.sensordata[i])
+        np.take(self.velocity[i], plant._strut_actuators, out=out[n:])
+
+    def _step(self, s: int, ids: list[int]) -> None:
+        """Physics step ``s`` of the cars ``ids``: pads and actuator outputs, one batch call.
+        The actuator updates follow (``_update``), after the exchange on an interval's first
+        step, as in ``MujocoPlant``."""
+        plants, last = self.plants, self.roads.shape[1] - 1
+        road = self.roads[:, min(s, last), :]
+        self.mocap[:, :, 2] = road - self.half
+        for i, plant in enumerate(plants):
+            plant._road_now = road[i].tolist()
+        for i in self.live:
+            plant = plants[i]
+            for j, act in plant._live:
+                self.ctrl[i, j] = act.output(plant._commands[j])
+        self.batch.step(ids)
+        for i in ids:
+            plants[i].step_index = s + 1
+
+    def _update(self, ids: list[int]) -> None:
+        """Each live actuator's update over the step just taken, with its held command and the
+        strut velocity of the step's forward pass."""
+        for i in self.live:
+            if i in ids:
+                plant, vel = self.plants[i], self.velocity[i].tolist()
+                for j, act in plant._live:
+                    act.step(plant.dt, plant._commands[j], vel[j])
+
+    def _constraint_check(self, i: int) -> None:
+        """The plant's divergence check on a copy of car ``i``'s MjData (raises)."""
+        plant = self.plants[i]
+        self.batch.get_data(i, plant.data)
+        plant._check()
+
+    def run(self, start: float) -> None:
+        masters = self.masters
+        n_exchanges, n_sub = masters[0].n_exchanges, masters[0].n_sub
+        active = list(range(len(masters)))
+        warnings = self.batch.warning
+        seen = warnings[:, :, 1].sum(axis=1)
+
+        def stop(i: int, exc: SimulationDiverged) -> None:
+            rec = masters[i].record
+            rec.status, rec.cause, rec.stop_time = "diverged", exc.cause, exc.time
+            rec.loop_wall_time_s = time.perf_counter() - start
+
+        for k in range(n_exchanges + 1):
+            if not active:
+                return
+            for sub in range(n_sub if k < n_exchanges else 1):
+                self._step(k * n_sub + sub, active)
+                if sub == 0:  # the exchange reads the interval's first forward pass
+                    for i in list(active):
+                        try:
+                            masters[i].exchange(k)
+                        except SimulationDiverged as exc:
+                            stop(i, exc)
+                            active.remove(i)
+                self._update(active)
+            now = warnings[:, :, 1].sum(axis=1)  # mjWarningStat (lastinfo, number)
+            check = k % CHECK_EVERY == 0 or k == n_exchanges
+            for i in list(active):
+                if check or now[i] > seen[i]:
+                    try:
+                        self._constraint_check(i)
+                    except SimulationDiverged as exc:
+                        stop(i, exc)
+                        active.remove(i)
+            seen = now
+        for i in active:
+            masters[i].record.loop_wall_time_s = time.perf_counter() - start
+
+
+def run_batch(
+    sims: list[run.Simulation], threads: int = 2, block: int = 50, lockstep: bool | None = None
+) -> list[Record]:
+    """Co-simulate ``sims`` together on ``threads`` threads; one record per sim, in order.
+
+    ``lockstep``: None picks the lockstep batch where every car suits it (module docstring),
+    True requires it, False uses worker threads. With threads, a worker steps each of its cars
+    ``block`` exchanges before the next car (``block = 1``: all cars exchange by exchange);
+    larger blocks keep a car's data in cache. Records do not depend on ``block`` or the way.
 
     Each record's ``loop_wall_time_s`` is the batch's wall time until that car stopped. SIGINT or
     SIGTERM (main thread only) stops every car at its current exchange with status interrupted.
@@ -71,6 +225,12 @@ def run_batch(sims: list[run.Simulation], threads: int = 2, block: int = 50) -> 
                 f"a batch needs one exchange grid: car {i} has exchange interval {s.interval} s "
                 f"and duration {s.duration} s, car 0 {first.interval} s and {first.duration} s"
             )
+    if lockstep is None:
+        lockstep = _Lockstep.suits(sims)
+    elif lockstep and not _Lockstep.suits(sims):
+        raise ValueError("lockstep needs multibody rig cars without actuator feedthrough")
+    if lockstep:
+        return _run_lockstep(sims, threads)
     cars = [run.master(sim) for sim in sims]
     for car in cars:
         car.reset()
@@ -98,6 +258,25 @@ def run_batch(sims: list[run.Simulation], threads: int = 2, block: int = 50) -> 
         finally:
             stop.set()  # a worker that raised stops the others
     return [car.record for car in cars]
+
+
+def _run_lockstep(sims: list[run.Simulation], threads: int) -> list[Record]:
+    lock = _Lockstep(sims, threads)
+    for master in lock.masters:
+        master.reset()
+    start = time.perf_counter()
+    try:
+        with interruptible():
+            lock.run(start)
+    except Interrupted as exc:
+        elapsed = time.perf_counter() - start
+        for master in lock.masters:
+            rec = master.record
+            if rec.status == "ok" and rec.n < master.n_exchanges + 1:
+                rec.status, rec.cause = "interrupted", str(exc)
+                rec.stop_time, rec.loop_wall_time_s = master.k * master.interval, elapsed
+                rec.extra["signal"] = exc.signum
+    return [master.record for master in lock.masters]
 
 
 def _multibody_batch(n: int, seconds: float) -> list[run.Simulation]:

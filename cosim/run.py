@@ -190,11 +190,12 @@ def build(
     return Simulation(scenario, params, corners, inputs, plant, controller, ctx, road, files)
 
 
-def master(sim: Simulation) -> Master:
-    """The master loop of ``sim`` with its scenario's exchange settings."""
+def master(sim: Simulation, plant=None) -> Master:
+    """The master loop of ``sim`` with its scenario's exchange settings, on ``sim.plant`` or on
+    ``plant`` (a stand-in with its names, e.g. one car of a batch)."""
     s = sim.scenario.sim
     return Master(
-        sim.plant,
+        sim.plant if plant is None else plant,
         sim.controller,
         s.duration,
         s.interval,

@@ -3,7 +3,7 @@
 import pytest
 
 from cosim import run, scenario
-from cosim.batch import run_batch
+from cosim.batch import _Lockstep, run_batch
 
 
 def _sim(name, *overrides):
@@ -64,3 +64,44 @@ def test_cars_must_share_the_exchange_grid_and_have_their_own_plant():
         run_batch([a, b])
     with pytest.raises(ValueError, match="its own plant"):
         run_batch([a, a])
+
+
+@pytest.fixture(scope="module")
+def rig_cars():
+    """Multibody rig cars for the lockstep batch: passive on three road seeds and the two-loop
+    fuzzy controller with PID and hydraulic actuators (live actuator state), one grid."""
+    common = ("sim.duration=0.2",)
+    sims = [_sim("multibody-passive-iso-c-50kmh", *common, f"road.seed={s}") for s in range(3)]
+    sims.append(_sim("multibody-fuzzy-iso-c-50kmh", *common))
+    return sims, [run.execute(sim) for sim in sims]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_lockstep_records_are_bit_identical_to_runs_alone(rig_cars, threads):
+    sims, alone = rig_cars
+    assert _Lockstep.suits(sims)
+    batched = run_batch(sims, threads=threads, lockstep=True)
+    for sim, rec, ref in zip(sims, batched, alone, strict=True):
+        _assert_same(rec, ref)
+        assert rec.status == "ok"
+        assert 0.0 < sim.plant.closure_violation_max_m < 1e-3
+
+
+def test_lockstep_stops_a_diverging_car_alone():
+    """A car whose rig posts get a NaN height at 75 ms stops as it does alone (MuJoCo's warning);
+    the other runs to the end."""
+    sims = [_sim("multibody-passive-iso-c-50kmh", "sim.duration=0.3") for _ in range(2)]
+    sims[1].plant._rig_road_rows[150] = [float("nan")] * 4
+    alone = run.execute(sims[1])
+    assert alone.status == "diverged"
+    batched = run_batch(sims, threads=2, lockstep=True)
+    assert [r.status for r in batched] == ["ok", "diverged"]
+    _assert_same(batched[1], alone)
+    assert batched[0].n == 301
+
+
+def test_lockstep_needs_rig_cars_without_feedthrough():
+    lumped = _sim("quarter-passive-bump", "sim.engine=mujoco", "sim.duration=0.2")
+    assert not _Lockstep.suits([lumped])
+    with pytest.raises(ValueError, match="lockstep needs"):
+        run_batch([lumped], lockstep=True)

@@ -491,7 +491,7 @@ class MultibodyPlant(MujocoPlant):
         raw = self._weights @ self._buf
         self._offset = np.where(self._is_position, raw, 0.0)
         self._offset[self.measurement_names.index("heave_acc")] = GRAVITY
-        self._static_angles = self._pitch_roll()
+        self._static_angles = self._pitch_roll(d.sensordata)
 
     def _set_state_static(self) -> None:
         d = self.data
@@ -555,22 +555,25 @@ class MultibodyPlant(MujocoPlant):
         self._i_roll = self.measurement_names.index("roll")
         self._i_road = [self.measurement_names.index(f"road_{c}") for c in mb.CORNERS]
 
-    def _pitch_roll(self) -> tuple[float, float]:
+    def _pitch_roll(self, sensordata: np.ndarray) -> tuple[float, float]:
         """Pitch about +y (nose down positive) and roll about +x (right side down positive)
         from the unit quaternion ``cg_quat`` (w, x, y, z): rotation matrix row 3 is
         (2(xz - wy), 2(yz + wx), 1 - 2(x^2 + y^2))."""
         adr = self._quat_adr
-        w, x, y, z = self.data.sensordata[adr : adr + 4].tolist()
+        w, x, y, z = sensordata[adr : adr + 4].tolist()
         r20 = 2.0 * (x * z - w * y)
         r21 = 2.0 * (y * z + w * x)
         r22 = 1.0 - 2.0 * (x * x + y * y)
         return -math.asin(max(-1.0, min(1.0, r20))), math.atan2(r21, r22)
 
-    def _measure(self, out: np.ndarray) -> None:
-        np.take(self.data.sensordata, self._sel, out=self._buf)
+    def _measure(self, out: np.ndarray, sensordata: np.ndarray | None = None) -> None:
+        """The measurements from ``sensordata`` (default this plant's ``data.sensordata``; a
+        batch passes its car's row) and the road under the pads."""
+        sensordata = self.data.sensordata if sensordata is None else sensordata
+        np.take(sensordata, self._sel, out=self._buf)
         np.dot(self._weights, self._buf, out=out)
         out -= self._offset
-        pitch, roll = self._pitch_roll()
+        pitch, roll = self._pitch_roll(sensordata)
         out[self._i_pitch] = pitch - self._static_angles[0]
         out[self._i_roll] = roll - self._static_angles[1]
         for i, value in zip(self._i_road, self._road_now, strict=True):
