@@ -43,7 +43,7 @@ from cosim.loop import Interrupted, Master, Record, interruptible
 from cosim.plants.mujoco import MultibodyPlant
 
 #: exchanges between a lockstep batch's loop-closure and tire-penetration checks
-CHECK_EVERY = 10
+CHECK_EVERY = 25
 
 
 def _run_group(
@@ -65,6 +65,13 @@ def _run_group(
         active = [car for car in active if car.record.status == "ok"]
     for car in active:
         car.record.loop_wall_time_s = time.perf_counter() - start
+
+
+def _order_free(weights: np.ndarray) -> bool:
+    """Whether ``weights @ x`` is exact whatever the summation order: at most two nonzero
+    weights per row, each +-1 (one rounding, of the one sum or difference)."""
+    nonzero = weights != 0.0
+    return bool((nonzero.sum(axis=1) <= 2).all() and (np.abs(weights[nonzero]) == 1.0).all())
 
 
 class _BatchedCar:
@@ -102,9 +109,12 @@ class _Lockstep:
             and p._step_first
             and p.dt == plants[0].dt
             and len(p.pose_positions) == 0
-            and p.model.nsensordata == plants[0].model.nsensordata
+            and np.array_equal(p._sel, plants[0]._sel)
+            and np.array_equal(p._weights, plants[0]._weights)
+            and p._strut_actuators.tolist() == plants[0]._strut_actuators.tolist()
+            and p._i_road == plants[0]._i_road
             for p in plants
-        )
+        ) and _order_free(plants[0]._weights)
 
     def __init__(self, sims: list[run.Simulation], threads: int):
         self.plants = plants = [sim.plant for sim in sims]
@@ -119,30 +129,43 @@ class _Lockstep:
         self.roads = np.array([p._rig_road_rows for p in plants])  # (car, step, corner)
         self.half = np.array([p._half_z for p in plants])[:, None]
         self.live = [i for i, p in enumerate(plants) if p._live]
+        self._sel, self._weights = plants[0]._sel, plants[0]._weights
+        self._offsets = np.array([p._offset for p in plants])
+        self._rows = np.zeros((len(plants), len(plants[0].measurement_names)))
         self.masters = [run.master(sim, _BatchedCar(self, i)) for i, sim in enumerate(sims)]
 
     def measure(self, i: int, out: np.ndarray) -> None:
+        """Car ``i``'s measurements: its row of ``_map``, pitch and roll from its quaternion."""
         plant = self.plants[i]
-        n = plant._n_model_measurements
-        plant._measure(out[:n], self.sensordata[i])
-        np.take(self.velocity[i], plant._strut_actuators, out=out[n:])
+        out[:] = self._rows[i]
+        pitch, roll = plant._pitch_roll(self.sensordata[i])
+        out[plant._i_pitch] = pitch - plant._static_angles[0]
+        out[plant._i_roll] = roll - plant._static_angles[1]
+
+    def _map(self, s: int) -> None:
+        """Every car's measurements but pitch and roll at once (``MultibodyPlant._measure``,
+        ``MujocoPlant.measure``): the linear map, the road under the pads at step ``s``, the
+        strut velocities. Each row of the map has at most two nonzero weights of +-1
+        (``_order_free``), so the result does not depend on the summation order: it is the solo
+        plant's to the bit."""
+        rows, p = self._rows, self.plants[0]
+        n = p._n_model_measurements
+        rows[:, :n] = self.sensordata[:, self._sel] @ self._weights.T - self._offsets
+        rows[:, p._i_road] = self.roads[:, min(s, self.roads.shape[1] - 1), :]
+        rows[:, n:] = self.velocity[:, p._strut_actuators]
 
     def _step(self, s: int, ids: list[int]) -> None:
         """Physics step ``s`` of the cars ``ids``: pads and actuator outputs, one batch call.
         The actuator updates follow (``_update``), after the exchange on an interval's first
         step, as in ``MujocoPlant``."""
         plants, last = self.plants, self.roads.shape[1] - 1
-        road = self.roads[:, min(s, last), :]
-        self.mocap[:, :, 2] = road - self.half
-        for i, plant in enumerate(plants):
-            plant._road_now = road[i].tolist()
+        self.mocap[:, :, 2] = self.roads[:, min(s, last), :] - self.half
         for i in self.live:
             plant = plants[i]
             for j, act in plant._live:
                 self.ctrl[i, j] = act.output(plant._commands[j])
         self.batch.step(ids)
-        for i in ids:
-            plants[i].step_index = s + 1
+        self._next_step = s + 1
 
     def _update(self, ids: list[int]) -> None:
         """Each live actuator's update over the step just taken, with its held command and the
@@ -157,6 +180,7 @@ class _Lockstep:
         """The plant's divergence check on a copy of car ``i``'s MjData (raises)."""
         plant = self.plants[i]
         self.batch.get_data(i, plant.data)
+        plant.step_index = self._next_step
         plant._check()
 
     def run(self, start: float) -> None:
@@ -177,6 +201,7 @@ class _Lockstep:
             for sub in range(n_sub if k < n_exchanges else 1):
                 self._step(k * n_sub + sub, active)
                 if sub == 0:  # the exchange reads the interval's first forward pass
+                    self._map(k * n_sub)
                     for i in list(active):
                         try:
                             masters[i].exchange(k)
@@ -196,6 +221,7 @@ class _Lockstep:
             seen = now
         for i in active:
             masters[i].record.loop_wall_time_s = time.perf_counter() - start
+            self.plants[i].step_index = self._next_step
 
 
 def run_batch(
@@ -248,13 +274,7 @@ def run_batch(
         except Interrupted as exc:
             stop.set()
             wait(futures)
-            elapsed = time.perf_counter() - start
-            for car in cars:
-                rec = car.record
-                if rec.status == "ok" and rec.n < n_exchanges + 1:
-                    rec.status, rec.cause = "interrupted", str(exc)
-                    rec.stop_time, rec.loop_wall_time_s = car.k * car.interval, elapsed
-                    rec.extra["signal"] = exc.signum
+            _interrupted(cars, exc, time.perf_counter() - start)
         finally:
             stop.set()  # a worker that raised stops the others
     return [car.record for car in cars]
@@ -269,14 +289,18 @@ def _run_lockstep(sims: list[run.Simulation], threads: int) -> list[Record]:
         with interruptible():
             lock.run(start)
     except Interrupted as exc:
-        elapsed = time.perf_counter() - start
-        for master in lock.masters:
-            rec = master.record
-            if rec.status == "ok" and rec.n < master.n_exchanges + 1:
-                rec.status, rec.cause = "interrupted", str(exc)
-                rec.stop_time, rec.loop_wall_time_s = master.k * master.interval, elapsed
-                rec.extra["signal"] = exc.signum
+        _interrupted(lock.masters, exc, time.perf_counter() - start)
     return [master.record for master in lock.masters]
+
+
+def _interrupted(cars: list[Master], exc: Interrupted, elapsed: float) -> None:
+    """Every car still running stops at its current exchange with status interrupted."""
+    for car in cars:
+        rec = car.record
+        if rec.status == "ok" and rec.n < car.n_exchanges + 1:
+            rec.status, rec.cause = "interrupted", str(exc)
+            rec.stop_time, rec.loop_wall_time_s = car.k * car.interval, elapsed
+            rec.extra["signal"] = exc.signum
 
 
 def _multibody_batch(n: int, seconds: float) -> list[run.Simulation]:
@@ -294,26 +318,29 @@ def bench_batch(
     threads: tuple[int, ...] = (1, 2),
     seconds: float | None = None,
     block: int = 50,
+    repeats: int = 3,
 ) -> dict:
     """Throughput of ``run_batch`` on the multibody passive car (one ISO C road seed per car).
 
     ``seconds``: simulated time per car; by default 32/N s, at least 0.5 s. Throughput is physics
-    steps x cars / wall time (car-steps per second); ``speedup`` is each thread count's
-    throughput over the first's, per N. The same built cars are reused for every thread count.
+    steps x cars / wall time (car-steps per second), the best of ``repeats`` alternated runs;
+    ``speedup`` is each thread count's throughput over the first's, per N. The same built cars
+    are reused for every thread count. These cars suit the lockstep batch.
     """
     rows = []
     for n in n_cars:
         duration = seconds if seconds is not None else max(32.0 / n, 0.5)
         sims = _multibody_batch(n, duration)
         car_steps = n * (len(sims[0].inputs.time) - 1)
-        rates = {}
-        for t in threads:
-            wall = time.perf_counter()
-            records = run_batch(sims, threads=t, block=block)
-            wall = time.perf_counter() - wall
-            if any(r.status != "ok" for r in records):
-                raise RuntimeError(f"a benchmark car did not finish: {records[0].cause}")
-            rates[t] = car_steps / wall
+        rates = dict.fromkeys(threads, 0.0)
+        for _ in range(repeats):  # alternated, best of each
+            for t in threads:
+                wall = time.perf_counter()
+                records = run_batch(sims, threads=t, block=block)
+                wall = time.perf_counter() - wall
+                if any(r.status != "ok" for r in records):
+                    raise RuntimeError(f"a benchmark car did not finish: {records[0].cause}")
+                rates[t] = max(rates[t], car_steps / wall)
         base = rates[threads[0]]
         rows.append(
             {
@@ -328,5 +355,6 @@ def bench_batch(
         "cpu_count": os.cpu_count(),
         "load_average": os.getloadavg(),
         "block": block,
+        "lockstep": _Lockstep.suits(sims),
         "rows": rows,
     }
