@@ -22,6 +22,7 @@ import math
 import platform
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import mujoco
@@ -137,7 +138,9 @@ def sweep_efficiency(sweep: str = "speeds-roads-controllers", workers: int = 2) 
 
     spec_path = models_dir() / "sweeps" / f"{sweep}.toml"
     spec = load_sweep(spec_path)
-    clusters = [_connect(None, 1), _connect(None, workers)]
+    with warnings.catch_warnings():  # the second scheduler's loopback HTTP port moves on
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        clusters = [_connect(None, 1), _connect(None, workers)]
     best = [math.inf, math.inf]
     try:
         with tempfile.TemporaryDirectory() as tmp:
