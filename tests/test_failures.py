@@ -117,6 +117,7 @@ def _scenario_file(tmp_path, text: str) -> str:
     return str(path)
 
 
+STEP_MB = 'road={type="step", height=0.1, start=7.0}'
 BAD_INPUTS = [
     # (scenario or a builder of a file, --set overrides, strings the message must contain)
     ("file:[sim\nduration = 3\n", [], ["bad-scenario.toml", "malformed TOML"]),
@@ -150,6 +151,9 @@ BAD_INPUTS = [
      ["multibody.front.lca_mass", "> 0"]),
     ("params:multibody_ref_a:uca_outer = [1.223, 0.665, -0.037]:uca_outer = "
      "[1.233, 0.715, -0.377]", [MB], ["multibody", "hardpoints give no valid model"]),
+    # an instantaneous 0.1 m step would pass through the 0.1 m thick pads (rig and road)
+    (MB, [STEP_MB], ["road", "rises 100.0 mm", "smoothed_step"]),
+    (MB, [STEP_MB, "vehicle.test_mode=road"], ["road", "rises 100.0 mm"]),
 ]  # fmt: skip
 
 

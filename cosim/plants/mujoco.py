@@ -461,6 +461,8 @@ class MultibodyPlant(MujocoPlant):
         self._wheel_bodies = [
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{c}") for c in mb.CORNERS
         ]
+        if test_mode == "rig":
+            self._check_road_rise(np.abs(np.diff(self._rig_road, axis=0)).max(initial=0.0))
         self._settle()
         if test_mode == "road":
             self._setup_road(params, road, speed_profile)
@@ -628,7 +630,26 @@ class MultibodyPlant(MujocoPlant):
         self._slope = {
             tr: np.asarray(road.slope(grid, tr), dtype=float).tolist() for tr in ("left", "right")
         }
+        cells = max(1, math.ceil(max(self._v_ref) * self.dt / ROAD_GRID_M))  # grid cells a step
+        for heights in self._height.values():
+            h = np.asarray(heights)
+            self._check_road_rise(np.abs(h[cells:] - h[:-cells]).max(initial=0.0))
         self._total_mass = self.spec.total_mass
+
+    def _check_road_rise(self, rise_m: float) -> None:
+        """A pad that rises more than half its thickness within one physics step can pass
+        through its tire instead of lifting it (the contact then pushes the wheel the wrong way):
+        an input error, not a result."""
+        limit = 0.5 * self._half_z
+        if rise_m > limit:
+            raise InputError(
+                None,
+                "road",
+                f"rises {rise_m * 1e3:.1f} mm within one {self.dt * 1e3:g} ms physics step; the "
+                f"multibody car's pads follow at most {limit * 1e3:.0f} mm per step (half their "
+                f'half-thickness): smooth the input (e.g. type = "smoothed_step" instead of '
+                '"step"), or shorten sim.timestep where the rise is a steep slope',
+            )
 
     def _road_at(self, track: str, s: float) -> tuple[float, float]:
         u = (s - self._grid0) / ROAD_GRID_M
