@@ -15,9 +15,10 @@ Two ways to step them, same records:
   (bit-identical to one MjData per car). Between those calls this thread sets each car's pad
   heights (one array operation for all) and actuator forces, and at each exchange reads every
   car's measurements from the batch's sensor rows and runs its controller. Each exchange checks
-  MuJoCo's warnings of every car; the loop-closure and tire-penetration checks run on a copy of
-  the car's MjData every ``CHECK_EVERY`` exchanges and at the end (solo runs check every
-  exchange, so ``closure_violation_max_m`` is the maximum over those samples);
+  every car's MuJoCo warnings and loop closure (MuJoCo's constraint residuals recomputed from
+  the bound body poses and tendon lengths, of the exchange's forward pass where a solo run uses
+  its interval's last one); the tire-penetration check runs on a copy of the car's MjData
+  every ``CHECK_EVERY`` exchanges and at the end;
 - **threads** otherwise: the cars are split into ``threads`` groups, one worker thread per group
   runs the master loop for its cars, a block of exchanges per car at a time. MuJoCo releases the
   GIL inside each ``mj_*`` call, and every release hands it to the other thread, which must then
@@ -40,9 +41,9 @@ from mujoco import batch as mj_batch
 from cosim import run, scenario
 from cosim.errors import SimulationDiverged
 from cosim.loop import Interrupted, Master, Record, interruptible
-from cosim.plants.mujoco import MultibodyPlant
+from cosim.plants.mujoco import CLOSURE_LIMIT_M, MultibodyPlant
 
-#: exchanges between a lockstep batch's loop-closure and tire-penetration checks
+#: exchanges between a lockstep batch's tire-penetration checks
 CHECK_EVERY = 25
 
 
@@ -65,6 +66,19 @@ def _run_group(
         active = [car for car in active if car.record.status == "ok"]
     for car in active:
         car.record.loop_wall_time_s = time.perf_counter() - start
+
+
+def _closures(model: mujoco.MjModel) -> tuple[list[int], list[int]] | None:
+    """The loop-closure equalities (``cosim.mjcf.multibody.equality_rows``): connects between
+    two bodies and single-tendon equalities; None if there are others."""
+    connect, tendon = mujoco.mjtEq.mjEQ_CONNECT, mujoco.mjtEq.mjEQ_TENDON
+    connects = [i for i in range(model.neq) if model.eq_type[i] == connect]
+    tendons = [i for i in range(model.neq) if model.eq_type[i] == tendon]
+    if any(model.eq_objtype[i] != mujoco.mjtObj.mjOBJ_BODY for i in connects):
+        return None
+    if any(model.eq_obj2id[i] >= 0 for i in tendons):
+        return None
+    return connects, tendons
 
 
 def _order_free(weights: np.ndarray) -> bool:
@@ -103,18 +117,22 @@ class _Lockstep:
     @staticmethod
     def suits(sims: list[run.Simulation]) -> bool:
         plants = [sim.plant for sim in sims]
-        return all(
-            isinstance(p, MultibodyPlant)
-            and p.test_mode == "rig"
-            and p._step_first
-            and p.dt == plants[0].dt
-            and len(p.pose_positions) == 0
-            and np.array_equal(p._sel, plants[0]._sel)
-            and np.array_equal(p._weights, plants[0]._weights)
-            and p._strut_actuators.tolist() == plants[0]._strut_actuators.tolist()
-            and p._i_road == plants[0]._i_road
-            for p in plants
-        ) and _order_free(plants[0]._weights)
+        return (
+            all(
+                isinstance(p, MultibodyPlant)
+                and p.test_mode == "rig"
+                and p._step_first
+                and p.dt == plants[0].dt
+                and len(p.pose_positions) == 0
+                and np.array_equal(p._sel, plants[0]._sel)
+                and np.array_equal(p._weights, plants[0]._weights)
+                and p._strut_actuators.tolist() == plants[0]._strut_actuators.tolist()
+                and p._i_road == plants[0]._i_road
+                for p in plants
+            )
+            and _order_free(plants[0]._weights)
+            and _closures(plants[0].model) is not None
+        )
 
     def __init__(self, sims: list[run.Simulation], threads: int):
         self.plants = plants = [sim.plant for sim in sims]
@@ -132,6 +150,19 @@ class _Lockstep:
         self._sel, self._weights = plants[0]._sel, plants[0]._weights
         self._offsets = np.array([p._offset for p in plants])
         self._rows = np.zeros((len(plants), len(plants[0].measurement_names)))
+        connects, tendons = _closures(plants[0].model)
+        m0 = plants[0].model
+        self._bodies = m0.eq_obj1id[connects], m0.eq_obj2id[connects]
+        self._anchors = (
+            np.array([p.model.eq_data[connects, 0:3] for p in plants]),
+            np.array([p.model.eq_data[connects, 3:6] for p in plants]),
+        )
+        self._tendons = m0.eq_obj1id[tendons]
+        self._tendon_ref = np.array(
+            [p.model.tendon_length0[self._tendons] + p.model.eq_data[tendons, 0] for p in plants]
+        )
+        self.xpos, self.xmat = b.bind("xpos"), b.bind("xmat")
+        self.ten_length = b.bind("ten_length")
         self.masters = [run.master(sim, _BatchedCar(self, i)) for i, sim in enumerate(sims)]
 
     def measure(self, i: int, out: np.ndarray) -> None:
@@ -176,6 +207,27 @@ class _Lockstep:
                 for j, act in plant._live:
                     act.step(plant.dt, plant._commands[j], vel[j])
 
+    def _closure_violations(self) -> np.ndarray:
+        """Per car, the largest loop-closure residual (m) of the last forward pass: MuJoCo's
+        ``efc_pos`` of the closure rows, ``p1 - p2`` of each connect's anchors in world and
+        ``L - L0 - a0`` of each tendon equality."""
+        (b1, b2), (a1, a2) = self._bodies, self._anchors
+        n = len(self.plants)
+        xmat = self.xmat.reshape(n, -1, 3, 3)
+        p1 = self.xpos[:, b1] + np.einsum("ckij,ckj->cki", xmat[:, b1], a1)
+        p2 = self.xpos[:, b2] + np.einsum("ckij,ckj->cki", xmat[:, b2], a2)
+        connect = np.abs(p1 - p2).max(axis=(1, 2), initial=0.0)
+        tendon = np.abs(self.ten_length[:, self._tendons] - self._tendon_ref)
+        return np.maximum(connect, tendon.max(axis=1, initial=0.0))
+
+    def _closure(self, i: int, violation: float, time_s: float) -> None:
+        plant = self.plants[i]
+        if violation > plant.closure_violation_max_m:
+            plant.closure_violation_max_m = float(violation)
+        if violation > CLOSURE_LIMIT_M:
+            cause = f"loop-closure violation {violation * 1e3:.2f} mm"
+            raise SimulationDiverged(time_s, cause)
+
     def _constraint_check(self, i: int) -> None:
         """The plant's divergence check on a copy of car ``i``'s MjData (raises)."""
         plant = self.plants[i]
@@ -202,9 +254,11 @@ class _Lockstep:
                 self._step(k * n_sub + sub, active)
                 if sub == 0:  # the exchange reads the interval's first forward pass
                     self._map(k * n_sub)
+                    closure = self._closure_violations()
                     for i in list(active):
                         try:
                             masters[i].exchange(k)
+                            self._closure(i, closure[i], k * masters[i].interval)
                         except SimulationDiverged as exc:
                             stop(i, exc)
                             active.remove(i)

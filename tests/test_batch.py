@@ -73,18 +73,21 @@ def rig_cars():
     common = ("sim.duration=0.2",)
     sims = [_sim("multibody-passive-iso-c-50kmh", *common, f"road.seed={s}") for s in range(3)]
     sims.append(_sim("multibody-fuzzy-iso-c-50kmh", *common))
-    return sims, [run.execute(sim) for sim in sims]
+    alone = [run.execute(sim) for sim in sims]
+    return sims, alone, [sim.plant.closure_violation_max_m for sim in sims]
 
 
 @pytest.mark.parametrize("threads", [1, 2])
 def test_lockstep_records_are_bit_identical_to_runs_alone(rig_cars, threads):
-    sims, alone = rig_cars
+    """Records to the bit; the loop-closure maximum, sampled one physics step earlier in each
+    interval than a solo run samples it, within 3 %."""
+    sims, alone, closure = rig_cars
     assert _Lockstep.suits(sims)
     batched = run_batch(sims, threads=threads, lockstep=True)
-    for sim, rec, ref in zip(sims, batched, alone, strict=True):
+    for sim, rec, ref, solo_closure in zip(sims, batched, alone, closure, strict=True):
         _assert_same(rec, ref)
         assert rec.status == "ok"
-        assert 0.0 < sim.plant.closure_violation_max_m < 1e-3
+        assert sim.plant.closure_violation_max_m == pytest.approx(solo_closure, rel=0.03)
 
 
 def test_lockstep_stops_a_diverging_car_alone():
