@@ -173,30 +173,64 @@ class _Lockstep:
         out[plant._i_pitch] = pitch - plant._static_angles[0]
         out[plant._i_roll] = roll - plant._static_angles[1]
 
-    def _map(self, s: int) -> None:
-        """Every car's measurements but pitch and roll at once (``MultibodyPlant._measure``,
-        ``MujocoPlant.measure``): the linear map, the road under the pads at step ``s``, the
-        strut velocities. Each row of the map has at most two nonzero weights of +-1
+    def _map(self, s: int, ids: np.ndarray) -> None:
+        """The measurements of cars ``ids`` but pitch and roll at once (``MultibodyPlant.
+        _measure``, ``MujocoPlant.measure``): the linear map, the road under the pads at step
+        ``s``, the strut velocities. Each row of the map has at most two nonzero weights of +-1
         (``_order_free``), so the result does not depend on the summation order: it is the solo
         plant's to the bit."""
         rows, p = self._rows, self.plants[0]
         n = p._n_model_measurements
-        rows[:, :n] = self.sensordata[:, self._sel] @ self._weights.T - self._offsets
-        rows[:, p._i_road] = self.roads[:, min(s, self.roads.shape[1] - 1), :]
-        rows[:, n:] = self.velocity[:, p._strut_actuators]
+        linear = self.sensordata[ids][:, self._sel] @ self._weights.T - self._offsets[ids]
+        rows[ids, :n] = linear
+        rows[np.ix_(ids, p._i_road)] = self.roads[ids, min(s, self.roads.shape[1] - 1), :]
+        rows[ids, n:] = self.velocity[ids][:, p._strut_actuators]
 
-    def _step(self, s: int, ids: list[int]) -> None:
-        """Physics step ``s`` of the cars ``ids``: pads and actuator outputs, one batch call.
-        The actuator updates follow (``_update``), after the exchange on an interval's first
-        step, as in ``MujocoPlant``."""
-        plants, last = self.plants, self.roads.shape[1] - 1
-        self.mocap[:, :, 2] = self.roads[:, min(s, last), :] - self.half
+    def _prep(self, s: int, ids: np.ndarray) -> None:
+        """Physics step ``s``'s inputs of cars ``ids``: pad heights and actuator outputs."""
+        last = self.roads.shape[1] - 1
+        self.mocap[ids, :, 2] = self.roads[ids, min(s, last), :] - self.half[ids]
         for i in self.live:
-            plant = plants[i]
-            for j, act in plant._live:
-                self.ctrl[i, j] = act.output(plant._commands[j])
-        self.batch.step(ids)
-        self._next_step = s + 1
+            if i in ids:
+                plant = self.plants[i]
+                for j, act in plant._live:
+                    self.ctrl[i, j] = act.output(plant._commands[j])
+
+    def _post(self, s: int, ids: np.ndarray, k: int | None, last_of_interval: bool) -> None:
+        """After physics step ``s`` of cars ``ids``: exchange ``k`` (None: not an exchange
+        step) on the step's forward pass, the actuator updates, and at an interval's last step
+        the warning and (every ``CHECK_EVERY`` exchanges) penetration checks."""
+        for i in ids.tolist():
+            self.plants[i].step_index = s + 1
+        if k is not None:
+            self._map(s, ids)
+            closure = self._closure_violations(ids)
+            for i, violation in zip(ids.tolist(), closure.tolist(), strict=True):
+                master = self.masters[i]
+                try:
+                    master.exchange(k)
+                    self._closure(i, violation, k * master.interval)
+                except SimulationDiverged as exc:
+                    self._stop(i, exc)
+        self._update([i for i in ids.tolist() if self._running(i)])
+        if last_of_interval:
+            now = self.batch.warning[ids, :, 1].sum(axis=1)  # mjWarningStat (lastinfo, number)
+            check = k is not None and (k % CHECK_EVERY == 0 or k == self.masters[0].n_exchanges)
+            for i, count in zip(ids.tolist(), now.tolist(), strict=True):
+                if self._running(i) and (check or count > self._warnings[i]):
+                    try:
+                        self._constraint_check(i)
+                    except SimulationDiverged as exc:
+                        self._stop(i, exc)
+                self._warnings[i] = count
+
+    def _running(self, i: int) -> bool:
+        return self.masters[i].record.status == "ok"
+
+    def _stop(self, i: int, exc: SimulationDiverged) -> None:
+        rec = self.masters[i].record
+        rec.status, rec.cause, rec.stop_time = "diverged", exc.cause, exc.time
+        rec.loop_wall_time_s = time.perf_counter() - self._start
 
     def _update(self, ids: list[int]) -> None:
         """Each live actuator's update over the step just taken, with its held command and the
@@ -207,23 +241,23 @@ class _Lockstep:
                 for j, act in plant._live:
                     act.step(plant.dt, plant._commands[j], vel[j])
 
-    def _closure_violations(self) -> np.ndarray:
-        """Per car, the largest loop-closure residual (m) of the last forward pass: MuJoCo's
-        ``efc_pos`` of the closure rows, ``p1 - p2`` of each connect's anchors in world and
-        ``L - L0 - a0`` of each tendon equality."""
+    def _closure_violations(self, ids: np.ndarray) -> np.ndarray:
+        """Per car of ``ids``, the largest loop-closure residual (m) of the last forward pass:
+        MuJoCo's ``efc_pos`` of the closure rows, ``p1 - p2`` of each connect's anchors in world
+        and ``L - L0 - a0`` of each tendon equality."""
         (b1, b2), (a1, a2) = self._bodies, self._anchors
-        n = len(self.plants)
-        xmat = self.xmat.reshape(n, -1, 3, 3)
-        p1 = self.xpos[:, b1] + np.einsum("ckij,ckj->cki", xmat[:, b1], a1)
-        p2 = self.xpos[:, b2] + np.einsum("ckij,ckj->cki", xmat[:, b2], a2)
+        xpos = self.xpos[ids]
+        xmat = self.xmat[ids].reshape(len(ids), -1, 3, 3)
+        p1 = xpos[:, b1] + np.einsum("ckij,ckj->cki", xmat[:, b1], a1[ids])
+        p2 = xpos[:, b2] + np.einsum("ckij,ckj->cki", xmat[:, b2], a2[ids])
         connect = np.abs(p1 - p2).max(axis=(1, 2), initial=0.0)
-        tendon = np.abs(self.ten_length[:, self._tendons] - self._tendon_ref)
+        tendon = np.abs(self.ten_length[ids][:, self._tendons] - self._tendon_ref[ids])
         return np.maximum(connect, tendon.max(axis=1, initial=0.0))
 
     def _closure(self, i: int, violation: float, time_s: float) -> None:
         plant = self.plants[i]
         if violation > plant.closure_violation_max_m:
-            plant.closure_violation_max_m = float(violation)
+            plant.closure_violation_max_m = violation
         if violation > CLOSURE_LIMIT_M:
             cause = f"loop-closure violation {violation * 1e3:.2f} mm"
             raise SimulationDiverged(time_s, cause)
@@ -232,50 +266,30 @@ class _Lockstep:
         """The plant's divergence check on a copy of car ``i``'s MjData (raises)."""
         plant = self.plants[i]
         self.batch.get_data(i, plant.data)
-        plant.step_index = self._next_step
         plant._check()
 
     def run(self, start: float) -> None:
+        """Every physics step of every car, one batch call each, the Python between them. (A
+        pipeline, one half of the cars stepping on a helper thread while this thread does the
+        other half's Python, ran slower on 2 cores: 1.2-1.3x instead of 1.45-1.7x.)"""
+        self._start = start
         masters = self.masters
         n_exchanges, n_sub = masters[0].n_exchanges, masters[0].n_sub
-        active = list(range(len(masters)))
-        warnings = self.batch.warning
-        seen = warnings[:, :, 1].sum(axis=1)
-
-        def stop(i: int, exc: SimulationDiverged) -> None:
-            rec = masters[i].record
-            rec.status, rec.cause, rec.stop_time = "diverged", exc.cause, exc.time
-            rec.loop_wall_time_s = time.perf_counter() - start
-
+        self._warnings = self.batch.warning[:, :, 1].sum(axis=1).tolist()
+        ids = np.arange(len(masters))
         for k in range(n_exchanges + 1):
-            if not active:
-                return
             for sub in range(n_sub if k < n_exchanges else 1):
-                self._step(k * n_sub + sub, active)
-                if sub == 0:  # the exchange reads the interval's first forward pass
-                    self._map(k * n_sub)
-                    closure = self._closure_violations()
-                    for i in list(active):
-                        try:
-                            masters[i].exchange(k)
-                            self._closure(i, closure[i], k * masters[i].interval)
-                        except SimulationDiverged as exc:
-                            stop(i, exc)
-                            active.remove(i)
-                self._update(active)
-            now = warnings[:, :, 1].sum(axis=1)  # mjWarningStat (lastinfo, number)
-            check = k % CHECK_EVERY == 0 or k == n_exchanges
-            for i in list(active):
-                if check or now[i] > seen[i]:
-                    try:
-                        self._constraint_check(i)
-                    except SimulationDiverged as exc:
-                        stop(i, exc)
-                        active.remove(i)
-            seen = now
-        for i in active:
-            masters[i].record.loop_wall_time_s = time.perf_counter() - start
-            self.plants[i].step_index = self._next_step
+                ids = ids[[self._running(i) for i in ids.tolist()]]
+                if not len(ids):
+                    return
+                s = k * n_sub + sub
+                self._prep(s, ids)
+                self.batch.step(None if len(ids) == len(masters) else ids)
+                last = sub == n_sub - 1 or k == n_exchanges
+                self._post(s, ids, k if sub == 0 else None, last)
+        for master in masters:
+            if master.record.status == "ok":
+                master.record.loop_wall_time_s = time.perf_counter() - start
 
 
 def run_batch(
