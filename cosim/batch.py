@@ -164,6 +164,9 @@ class _Lockstep:
         self.xpos, self.xmat = b.bind("xpos"), b.bind("xmat")
         self.ten_length = b.bind("ten_length")
         self.masters = [run.master(sim, _BatchedCar(self, i)) for i, sim in enumerate(sims)]
+        self._warnings = b.warning[:, :, 1].sum(axis=1)  # mjWarningStat (lastinfo, number)
+        self._closure_max = np.zeros(len(plants))
+        self._steps_done = 0
 
     def measure(self, i: int, out: np.ndarray) -> None:
         """Car ``i``'s measurements: its row of ``_map``, pitch and roll from its quaternion."""
@@ -179,12 +182,15 @@ class _Lockstep:
         ``s``, the strut velocities. Each row of the map has at most two nonzero weights of +-1
         (``_order_free``), so the result does not depend on the summation order: it is the solo
         plant's to the bit."""
-        rows, p = self._rows, self.plants[0]
+        p, step = self.plants[0], min(s, self.roads.shape[1] - 1)
         n = p._n_model_measurements
-        linear = self.sensordata[ids][:, self._sel] @ self._weights.T - self._offsets[ids]
-        rows[ids, :n] = linear
-        rows[np.ix_(ids, p._i_road)] = self.roads[ids, min(s, self.roads.shape[1] - 1), :]
-        rows[ids, n:] = self.velocity[ids][:, p._strut_actuators]
+        sel = slice(None) if len(ids) == len(self.plants) else ids
+        rows = self._rows[sel]  # a view for every car, else a copy written back
+        rows[:, :n] = self.sensordata[sel][:, self._sel] @ self._weights.T - self._offsets[sel]
+        rows[:, p._i_road] = self.roads[sel, step, :]
+        rows[:, n:] = self.velocity[sel][:, p._strut_actuators]
+        if not isinstance(sel, slice):
+            self._rows[ids] = rows
 
     def _prep(self, s: int, ids: np.ndarray) -> None:
         """Physics step ``s``'s inputs of cars ``ids``: pad heights and actuator outputs."""
@@ -200,29 +206,40 @@ class _Lockstep:
         """After physics step ``s`` of cars ``ids``: exchange ``k`` (None: not an exchange
         step) on the step's forward pass, the actuator updates, and at an interval's last step
         the warning and (every ``CHECK_EVERY`` exchanges) penetration checks."""
-        for i in ids.tolist():
-            self.plants[i].step_index = s + 1
+        self._steps_done = s + 1
         if k is not None:
             self._map(s, ids)
             closure = self._closure_violations(ids)
-            for i, violation in zip(ids.tolist(), closure.tolist(), strict=True):
-                master = self.masters[i]
+            interval = self.masters[0].interval
+            for i in ids.tolist():
                 try:
-                    master.exchange(k)
-                    self._closure(i, violation, k * master.interval)
+                    self.masters[i].exchange(k)
                 except SimulationDiverged as exc:
                     self._stop(i, exc)
-        self._update([i for i in ids.tolist() if self._running(i)])
+            worst = self._closure_max[ids]
+            np.maximum(worst, closure, out=worst)
+            self._closure_max[ids] = worst
+            for i, violation in zip(
+                ids[closure > CLOSURE_LIMIT_M].tolist(),
+                closure[closure > CLOSURE_LIMIT_M].tolist(),
+                strict=True,
+            ):
+                if self._running(i):
+                    cause = f"loop-closure violation {violation * 1e3:.2f} mm"
+                    self._stop(i, SimulationDiverged(k * interval, cause))
+        if self.live:
+            self._update([i for i in ids.tolist() if self._running(i)])
         if last_of_interval:
             now = self.batch.warning[ids, :, 1].sum(axis=1)  # mjWarningStat (lastinfo, number)
             check = k is not None and (k % CHECK_EVERY == 0 or k == self.masters[0].n_exchanges)
-            for i, count in zip(ids.tolist(), now.tolist(), strict=True):
-                if self._running(i) and (check or count > self._warnings[i]):
+            due = ids if check else ids[now > self._warnings[ids]]
+            self._warnings[ids] = now
+            for i in due.tolist():
+                if self._running(i):
                     try:
                         self._constraint_check(i)
                     except SimulationDiverged as exc:
                         self._stop(i, exc)
-                self._warnings[i] = count
 
     def _running(self, i: int) -> bool:
         return self.masters[i].record.status == "ok"
@@ -246,27 +263,23 @@ class _Lockstep:
         MuJoCo's ``efc_pos`` of the closure rows, ``p1 - p2`` of each connect's anchors in world
         and ``L - L0 - a0`` of each tendon equality."""
         (b1, b2), (a1, a2) = self._bodies, self._anchors
-        xpos = self.xpos[ids]
-        xmat = self.xmat[ids].reshape(len(ids), -1, 3, 3)
-        p1 = xpos[:, b1] + np.einsum("ckij,ckj->cki", xmat[:, b1], a1[ids])
-        p2 = xpos[:, b2] + np.einsum("ckij,ckj->cki", xmat[:, b2], a2[ids])
+        every = len(ids) == len(self.plants)
+        sel = slice(None) if every else ids
+        xpos, xmat = self.xpos[sel], self.xmat[sel].reshape(len(ids), -1, 3, 3)
+        p1 = xpos[:, b1] + np.einsum("ckij,ckj->cki", xmat[:, b1], a1[sel])
+        p2 = xpos[:, b2] + np.einsum("ckij,ckj->cki", xmat[:, b2], a2[sel])
         connect = np.abs(p1 - p2).max(axis=(1, 2), initial=0.0)
-        tendon = np.abs(self.ten_length[ids][:, self._tendons] - self._tendon_ref[ids])
+        tendon = np.abs(self.ten_length[sel][:, self._tendons] - self._tendon_ref[sel])
         return np.maximum(connect, tendon.max(axis=1, initial=0.0))
-
-    def _closure(self, i: int, violation: float, time_s: float) -> None:
-        plant = self.plants[i]
-        if violation > plant.closure_violation_max_m:
-            plant.closure_violation_max_m = violation
-        if violation > CLOSURE_LIMIT_M:
-            cause = f"loop-closure violation {violation * 1e3:.2f} mm"
-            raise SimulationDiverged(time_s, cause)
 
     def _constraint_check(self, i: int) -> None:
         """The plant's divergence check on a copy of car ``i``'s MjData (raises)."""
         plant = self.plants[i]
         self.batch.get_data(i, plant.data)
+        plant.step_index = self._steps_done
+        plant.closure_violation_max_m = self._closure_max[i]
         plant._check()
+        self._closure_max[i] = plant.closure_violation_max_m
 
     def run(self, start: float) -> None:
         """Every physics step of every car, one batch call each, the Python between them. (A
@@ -275,7 +288,6 @@ class _Lockstep:
         self._start = start
         masters = self.masters
         n_exchanges, n_sub = masters[0].n_exchanges, masters[0].n_sub
-        self._warnings = self.batch.warning[:, :, 1].sum(axis=1).tolist()
         ids = np.arange(len(masters))
         for k in range(n_exchanges + 1):
             for sub in range(n_sub if k < n_exchanges else 1):
@@ -287,9 +299,11 @@ class _Lockstep:
                 self.batch.step(None if len(ids) == len(masters) else ids)
                 last = sub == n_sub - 1 or k == n_exchanges
                 self._post(s, ids, k if sub == 0 else None, last)
-        for master in masters:
+        for i, master in enumerate(masters):
+            self.plants[i].closure_violation_max_m = float(self._closure_max[i])
             if master.record.status == "ok":
                 master.record.loop_wall_time_s = time.perf_counter() - start
+                self.plants[i].step_index = self._steps_done
 
 
 def run_batch(
