@@ -1,8 +1,7 @@
 """Batched co-simulation: N independent cars in one process, stepped together.
 
 The cars (``Simulation``s from ``cosim.run.build``: the same car on N roads, N gain sets, ...)
-are split into ``threads`` groups; one worker thread per group runs the master loop for its cars,
-a block of exchanges per car at a time. Each car keeps the semantics of ``cosim.loop.run``
+each keep the semantics of ``cosim.loop.Master``
 (exchange interval, ZOH, delay, sensor noise, preallocated record, divergence check) and its
 record is bit-identical to running it alone; a diverged car stops, the others go on. All cars
 share one exchange grid: the same exchange interval and duration (physics timesteps may differ).
@@ -216,14 +215,9 @@ class _Lockstep:
                     self.masters[i].exchange(k)
                 except SimulationDiverged as exc:
                     self._stop(i, exc)
-            worst = self._closure_max[ids]
-            np.maximum(worst, closure, out=worst)
-            self._closure_max[ids] = worst
-            for i, violation in zip(
-                ids[closure > CLOSURE_LIMIT_M].tolist(),
-                closure[closure > CLOSURE_LIMIT_M].tolist(),
-                strict=True,
-            ):
+            self._closure_max[ids] = np.maximum(self._closure_max[ids], closure)
+            over = closure > CLOSURE_LIMIT_M
+            for i, violation in zip(ids[over].tolist(), closure[over].tolist(), strict=True):
                 if self._running(i):
                     cause = f"loop-closure violation {violation * 1e3:.2f} mm"
                     self._stop(i, SimulationDiverged(k * interval, cause))
@@ -289,16 +283,20 @@ class _Lockstep:
         masters = self.masters
         n_exchanges, n_sub = masters[0].n_exchanges, masters[0].n_sub
         ids = np.arange(len(masters))
-        for k in range(n_exchanges + 1):
-            for sub in range(n_sub if k < n_exchanges else 1):
-                ids = ids[[self._running(i) for i in ids.tolist()]]
-                if not len(ids):
-                    return
-                s = k * n_sub + sub
-                self._prep(s, ids)
-                self.batch.step(None if len(ids) == len(masters) else ids)
-                last = sub == n_sub - 1 or k == n_exchanges
-                self._post(s, ids, k if sub == 0 else None, last)
+        steps = (
+            (k, sub)
+            for k in range(n_exchanges + 1)
+            for sub in range(n_sub if k < n_exchanges else 1)
+        )
+        for k, sub in steps:
+            ids = ids[[self._running(i) for i in ids.tolist()]]
+            if not len(ids):
+                break
+            s = k * n_sub + sub
+            self._prep(s, ids)
+            self.batch.step(None if len(ids) == len(masters) else ids)
+            last = sub == n_sub - 1 or k == n_exchanges
+            self._post(s, ids, k if sub == 0 else None, last)
         for i, master in enumerate(masters):
             self.plants[i].closure_violation_max_m = float(self._closure_max[i])
             if master.record.status == "ok":

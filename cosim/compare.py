@@ -64,7 +64,7 @@ from controllers.passive import Passive  # noqa: E402
 from cosim.kinematics import run_kinematics  # noqa: E402
 from cosim.linearization import Linearization  # noqa: E402
 from cosim.linearize import linearize_scenario, rig_plant  # noqa: E402
-from cosim.loop import run as run_loop  # noqa: E402
+from cosim.loop import Master, drive  # noqa: E402
 from cosim.metrics import psd, rms  # noqa: E402
 from cosim.mjcf import multibody as mb  # noqa: E402
 from cosim.modes import modes as twin_modes  # noqa: E402
@@ -281,11 +281,13 @@ def rig_frf_run(
         distance=zeros,
     )
     plant = rig_plant(scenario, source, inputs)
-    record = run_loop(
-        plant,
-        Passive(corners, scenario.vehicle.model == "full-seat"),
-        (len(road) - 1) * s.interval,
-        s.interval,
+    record = drive(
+        Master(
+            plant,
+            Passive(corners, scenario.vehicle.model == "full-seat"),
+            (len(road) - 1) * s.interval,
+            s.interval,
+        )
     )
     if record.status != "ok":
         raise RuntimeError(f"FRF run {record.status}: {record.cause}")

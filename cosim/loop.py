@@ -207,21 +207,6 @@ class Master:
             plant.advance(self.n_sub)
 
 
-def run(
-    plant: Plant,
-    controller: Controller,
-    duration: float,
-    interval: float,
-    delay_intervals: int = 0,
-    sensor_noise: dict[str, float] | None = None,
-    seed: int = 0,
-    progress=None,
-) -> Record:
-    """Co-simulate ``duration`` seconds; returns the record (status ok/diverged/interrupted)."""
-    master = Master(plant, controller, duration, interval, delay_intervals, sensor_noise, seed)
-    return drive(master, progress)
-
-
 def drive(master: Master, progress=None) -> Record:
     """Run ``master`` from reset to its last exchange, a divergence or an interrupt."""
     rec, n_exchanges = master.record, master.n_exchanges
