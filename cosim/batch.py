@@ -103,8 +103,8 @@ class _BatchedCar:
     def measure(self, out: np.ndarray) -> None:
         self._lockstep.measure(self._index, out)
 
-    def apply(self, commands: np.ndarray) -> None:
-        self.plant._commands = commands.tolist()
+    def apply(self, commands: list[float]) -> None:
+        self.plant._commands = commands
 
     def advance(self, n_steps: int) -> None:
         """The batch advances every car (``_Lockstep.run``)."""
@@ -123,10 +123,7 @@ class _Lockstep:
                 and p._step_first
                 and p.dt == plants[0].dt
                 and len(p.pose_positions) == 0
-                and np.array_equal(p._sel, plants[0]._sel)
                 and np.array_equal(p._weights, plants[0]._weights)
-                and p._strut_actuators.tolist() == plants[0]._strut_actuators.tolist()
-                and p._i_road == plants[0]._i_road
                 for p in plants
             )
             and _order_free(plants[0]._weights)
@@ -143,10 +140,10 @@ class _Lockstep:
             mujoco.mj_getState(plant.model, plant.data, b.state[i], spec)
         self.sensordata, self.velocity = b.bind("sensordata"), b.bind("actuator_velocity")
         self.mocap, self.ctrl = b.bind("mocap_pos"), b.bind("ctrl")
-        self.roads = np.array([p._rig_road_rows for p in plants])  # (car, step, corner)
-        self.half = np.array([p._half_z for p in plants])[:, None]
+        self.pads = np.array([p._pad_heights for p in plants])  # (car, step, corner)
         self.live = [i for i, p in enumerate(plants) if p._live]
-        self._sel, self._weights = plants[0]._sel, plants[0]._weights
+        self._n_act = len(plants[0]._actuators)
+        self._weights = plants[0]._weights
         self._offsets = np.array([p._offset for p in plants])
         self._rows = np.zeros((len(plants), len(plants[0].measurement_names)))
         connects, tendons = _closures(plants[0].model)
@@ -175,31 +172,21 @@ class _Lockstep:
         out[plant._i_pitch] = pitch - plant._static_angles[0]
         out[plant._i_roll] = roll - plant._static_angles[1]
 
-    def _map(self, s: int, ids: np.ndarray) -> None:
+    def _map(self, ids: np.ndarray) -> None:
         """The measurements of cars ``ids`` but pitch and roll at once (``MultibodyPlant.
-        _measure``, ``MujocoPlant.measure``): the linear map, the road under the pads at step
-        ``s``, the strut velocities. Each row of the map has at most two nonzero weights of +-1
+        _measure``). Each row of the map has at most two nonzero weights of +-1
         (``_order_free``), so the result does not depend on the summation order: it is the solo
         plant's to the bit."""
-        p, step = self.plants[0], min(s, self.roads.shape[1] - 1)
-        n = p._n_model_measurements
         sel = slice(None) if len(ids) == len(self.plants) else ids
-        rows = self._rows[sel]  # a view for every car, else a copy written back
-        rows[:, :n] = self.sensordata[sel][:, self._sel] @ self._weights.T - self._offsets[sel]
-        rows[:, p._i_road] = self.roads[sel, step, :]
-        rows[:, n:] = self.velocity[sel][:, p._strut_actuators]
-        if not isinstance(sel, slice):
-            self._rows[ids] = rows
+        rows = self.sensordata[sel] @ self._weights.T - self._offsets[sel]
+        self._rows[sel] = rows
 
     def _prep(self, s: int, ids: np.ndarray) -> None:
-        """Physics step ``s``'s inputs of cars ``ids``: pad heights and actuator outputs."""
-        last = self.roads.shape[1] - 1
-        self.mocap[ids, :, 2] = self.roads[ids, min(s, last), :] - self.half[ids]
+        """Physics step ``s``'s inputs of cars ``ids``: pad heights and actuator forces."""
+        self.mocap[ids, :, 2] = self.pads[ids, min(s, self.pads.shape[1] - 1), :]
         for i in self.live:
             if i in ids:
-                plant = self.plants[i]
-                for j, act in plant._live:
-                    self.ctrl[i, j] = act.output(plant._commands[j])
+                self.ctrl[i, : self._n_act] = self.plants[i]._forces
 
     def _post(self, s: int, ids: np.ndarray, k: int | None, last_of_interval: bool) -> None:
         """After physics step ``s`` of cars ``ids``: exchange ``k`` (None: not an exchange
@@ -207,7 +194,7 @@ class _Lockstep:
         the warning and (every ``CHECK_EVERY`` exchanges) penetration checks."""
         self._steps_done = s + 1
         if k is not None:
-            self._map(s, ids)
+            self._map(ids)
             closure = self._closure_violations(ids)
             interval = self.masters[0].interval
             for i in ids.tolist():
@@ -244,13 +231,12 @@ class _Lockstep:
         rec.loop_wall_time_s = time.perf_counter() - self._start
 
     def _update(self, ids: list[int]) -> None:
-        """Each live actuator's update over the step just taken, with its held command and the
-        strut velocity of the step's forward pass."""
+        """Each live actuator's update over the step just taken (``MujocoPlant.
+        _step_actuators``) with the strut velocity of the step's forward pass."""
+        n = self._n_act
         for i in self.live:
             if i in ids:
-                plant, vel = self.plants[i], self.velocity[i].tolist()
-                for j, act in plant._live:
-                    act.step(plant.dt, plant._commands[j], vel[j])
+                self.plants[i]._step_actuators(self.velocity[i, :n].tolist())
 
     def _closure_violations(self, ids: np.ndarray) -> np.ndarray:
         """Per car of ``ids``, the largest loop-closure residual (m) of the last forward pass:

@@ -94,8 +94,8 @@ def rig_plant(scenario: Scenario, source: Path | None, inputs: PlantInputs) -> M
 
 
 def _respond(plant: MujocoPlant, step: int, dq=None, dv=None, ctrl=None) -> tuple:
-    """(qvel, qacc, measurements) at the static state moved by ``dq``/``dv``/``ctrl``, with the
-    road inputs of ``step``."""
+    """(qvel, qacc, measurements) at the static state moved by ``dq``/``dv`` with actuator
+    forces ``ctrl``, with the road inputs of ``step``."""
     plant.reset()
     plant.step_index = step
     m, d = plant.model, plant.data
@@ -103,8 +103,8 @@ def _respond(plant: MujocoPlant, step: int, dq=None, dv=None, ctrl=None) -> tupl
         mujoco.mj_integratePos(m, d.qpos, dq, 1.0)
     if dv is not None:
         d.qvel[:] += dv
-    if ctrl is not None:
-        d.ctrl[: len(ctrl)] += ctrl
+    if ctrl is not None:  # ideal actuators: the commands are the forces
+        plant.apply(ctrl.tolist())
     y = np.zeros(len(plant.measurement_names))
     plant.measure(y)
     return d.qvel.copy(), d.qacc.copy(), y

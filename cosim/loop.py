@@ -167,11 +167,12 @@ class Master:
                 if self.noise is None:
                     self.noise = np.zeros((n, len(self.meas_idx)))
                 self.noise[:, j] = np.random.default_rng([seed, j]).normal(0.0, std, n)
-        self.command = np.zeros(len(plant.command_names))
+        n_commands = len(plant.command_names)
+        self._scatter = self.cmd_idx.tolist() != list(range(n_commands))
+        self._zero_commands = [0.0] * n_commands
         self.bounds = physical_bounds(plant.measurement_names)
         self._magnitude = np.zeros(len(self.bounds))
         self._within = np.zeros(len(self.bounds), dtype=bool)
-        self._seen = np.zeros(len(self.meas_idx))
         self._has_monitor = bool(controller.monitor_names)
         self.k = 0
 
@@ -188,22 +189,23 @@ class Master:
         if not self._within.all():  # NaN and Inf fail the comparison too
             cause = _out_of_bounds(row, self.bounds, plant.measurement_names)
             raise SimulationDiverged(k * self.interval, cause)
-        seen = self._seen
-        if len(seen):
-            source = rec.measurements[k - self.delay if k > self.delay else 0]
-            np.take(source, self.meas_idx, out=seen)
-            if self.noise is not None:
-                seen += self.noise[k]
-        command = self.command
-        command[self.cmd_idx] = self.controller.step(
-            k * self.interval, seen.tolist(), self.interval
-        )
-        rec.commands[k] = command
+        if self.delay:
+            row = rec.measurements[k - self.delay if k > self.delay else 0]
+        seen = row[self.meas_idx]
+        if self.noise is not None:
+            seen += self.noise[k]
+        commands = self.controller.step(k * self.interval, seen.tolist(), self.interval)
+        if self._scatter:
+            scattered = list(self._zero_commands)
+            for i, command in zip(self.cmd_idx.tolist(), commands, strict=True):
+                scattered[i] = command
+            commands = scattered
+        rec.commands[k] = commands
         if self._has_monitor:
             rec.monitor[k] = self.controller.monitor
         rec.n = k + 1
         if k < self.n_exchanges:
-            plant.apply(command)
+            plant.apply(commands)
             plant.advance(self.n_sub)
 
 

@@ -76,7 +76,7 @@ def _simulate(plant, commands, name):
     out = np.zeros(len(plant.measurement_names))
     column = plant.measurement_names.index(name)
     y = np.zeros(len(plant.inputs.time))
-    plant.apply(np.asarray(commands, dtype=float))
+    plant.apply([float(c) for c in commands])
     for k in range(len(y)):
         plant.measure(out)
         y[k] = out[column]

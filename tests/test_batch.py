@@ -94,7 +94,7 @@ def test_lockstep_stops_a_diverging_car_alone():
     """A car whose rig posts get a NaN height at 75 ms stops as it does alone (MuJoCo's warning);
     the other runs to the end."""
     sims = [_sim("multibody-passive-iso-c-50kmh", "sim.duration=0.3") for _ in range(2)]
-    sims[1].plant._rig_road_rows[150] = [float("nan")] * 4
+    sims[1].plant._pad_heights[150] = float("nan")
     alone = run.execute(sims[1])
     assert alone.status == "diverged"
     batched = run_batch(sims, threads=2, lockstep=True)

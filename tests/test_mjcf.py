@@ -44,7 +44,7 @@ def plant_inputs(t, road, rate):
 def run(plant, n_steps):
     out = np.zeros(len(plant.measurement_names))
     y = np.zeros((n_steps, len(out)))
-    plant.apply(np.zeros(len(plant.command_names)))
+    plant.apply([0.0] * len(plant.command_names))
     for k in range(n_steps):
         plant.measure(out)
         y[k] = out
@@ -182,7 +182,7 @@ def test_tire_rate_from_force_against_deflection(ref_a_multibody):
     plant = _multibody_plant(ref_a_multibody, t, np.repeat(z[:, None], 4, axis=1))
     force, deflection = [], []
     tire_force = [plant._sensor(f"tire_force_{c}") for c in mbm.CORNERS]
-    plant.apply(np.zeros(4))
+    plant.apply([0.0] * 4)
     for _ in range(len(t) - 1):
         plant.advance(1)
         mujoco.mj_forward(plant.model, plant.data)

@@ -43,7 +43,9 @@ body frame), ``seat_acc`` / ``seat_gyro`` (at site ``seat``); per corner ``strut
 ``strut_vel_c`` (jointpos/jointvel of ``strut_c``: extension m, m/s), ``act_force_c``
 (actuatorfrc, N), ``tire_force_c`` (touch: normal contact force, N), ``wheel_pos_c`` /
 ``wheel_vel_c`` (framepos/framelinvel of the wheel centre site, world), ``body_pos_c`` /
-``body_vel_c`` (the chassis point at the design wheel centre, world).
+``body_vel_c`` (the chassis point at the design wheel centre, world); with pads, ``road_c``
+(framepos of the site ``pad_top_c`` at the centre of the pad's top face, world: its z is the
+road height under the tire).
 """
 
 from __future__ import annotations
@@ -235,7 +237,7 @@ def _tendons_xml(c: str, rear: bool) -> str:
     )
 
 
-def _sensors_xml() -> str:
+def _sensors_xml(with_pads: bool) -> str:
     lines = [
         '<framepos name="cg_pos" objtype="site" objname="cg"/>',
         '<framequat name="cg_quat" objtype="body" objname="chassis"/>',
@@ -259,6 +261,8 @@ def _sensors_xml() -> str:
             f'<framepos name="body_pos_{c}" objtype="site" objname="body_{c}"/>',
             f'<framelinvel name="body_vel_{c}" objtype="site" objname="body_{c}"/>',
         ]
+        if with_pads:
+            lines.append(f'<framepos name="road_{c}" objtype="site" objname="pad_top_{c}"/>')
     return "\n    ".join(lines)
 
 
@@ -290,7 +294,8 @@ def _xml(
             wc = _mirror(mb["rear" if c.startswith("r") else "front"]["wheel_centre"], c)
             pads.append(
                 f'\n    <body name="pad_{c}" mocap="true" pos="{_v([wc[0], wc[1], -half[2]])}">'
-                f'<geom name="pad_{c}" type="box" size="{_v(half)}" rgba=".4 .4 .4 1"/></body>'
+                f'<geom name="pad_{c}" type="box" size="{_v(half)}" rgba=".4 .4 .4 1"/>'
+                f'<site name="pad_top_{c}" pos="0 0 {half[2]:.9g}" size="0.01"/></body>'
             )
             k, b = tire_solref[c]
             mu = tire["friction"]
@@ -333,7 +338,7 @@ def _xml(
   <actuator>{motors}{"".join(drives)}
   </actuator>
   <sensor>
-    {_sensors_xml()}
+    {_sensors_xml(with_pads=test_mode != "kinematics")}
   </sensor>
 </mujoco>
 """

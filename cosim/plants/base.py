@@ -59,8 +59,9 @@ class Plant(Protocol):
     def measure(self, out: np.ndarray) -> None:
         """Write the current measurements into ``out`` (preallocated, len(measurement_names))."""
 
-    def apply(self, commands: np.ndarray) -> None:
-        """Hold ``commands`` (len(command_names)) until the next call."""
+    def apply(self, commands: list[float]) -> None:
+        """Hold ``commands`` (plain floats, len(command_names)) until the next call; the plant
+        keeps the list, which the caller does not change afterwards."""
 
     def advance(self, n_steps: int) -> None:
         """Integrate ``n_steps`` physics steps; raise ``SimulationDiverged`` on divergence."""

@@ -91,8 +91,8 @@ class LinearPlant:
             out[n + i] = self._u[col]
         out[n + n_act :] = self._vel_c @ self._x + self._vel_d @ self._u
 
-    def apply(self, commands: np.ndarray) -> None:
-        self._commands = commands.tolist()
+    def apply(self, commands: list[float]) -> None:
+        self._commands = list(commands)
 
     def advance(self, n_steps: int) -> None:
         ad, bd, dt = self.twin.ad, self.twin.bd, self.dt

@@ -1,10 +1,10 @@
 """``MujocoPlant``: the Plant protocol on a MuJoCo model (lumped or multibody).
 
 One physics step ``k`` (state x_k, inputs u_k) runs: road/mocap inputs of step k, each actuator's
-``output`` (its force over the step: the held command for an ideal actuator, the force state of
-a lag or hydraulic one) into ``data.ctrl``, ``mj_step`` (sensors disabled), then each actuator's
-``step`` with the strut extension rate at x_k (``data.actuator_velocity``, still from the step's
-velocity stage).
+force over the step (the held command for an ideal actuator, the force state of a lag or
+hydraulic one: ``output`` after a new command, else what the last ``step`` returned) into
+``data.ctrl``, ``mj_step`` (sensors disabled), then each actuator's ``step`` with the strut
+extension rate at x_k (``data.actuator_velocity``, still from the step's velocity stage).
 
 ``measure`` needs the forward pass at the *current* state (sensors, accelerations: after RK4
 ``data.qacc`` is a blend of the stages) with the actuator outputs of the commands held so far (an
@@ -85,21 +85,25 @@ class MujocoPlant:
         self.closure_violation_max_m = 0.0
         self.warning_count = 0
         self._integrate = INTEGRATE[integrator]
+        n = len(actuators)
         self._actuators = actuators
+        self._actuator_steps = [act.step for act in actuators]
+        self._live = not all(act.inert for act in actuators)
+        self._feedthrough = any(act.feedthrough for act in actuators)
         self._step_first = (
-            self.measures_forward_pass
-            and integrator != "rk4"
-            and not any(act.feedthrough for act in actuators)
+            self.measures_forward_pass and integrator != "rk4" and not self._feedthrough
         )
-        self._live = [(i, act) for i, act in enumerate(actuators) if not act.inert]
+        self._ctrl = self.data.ctrl[:n]  # views of the suspension actuators' entries
+        self._velocity = self.data.actuator_velocity[:n]
         self._opt = model.opt
-        self._commands = [0.0] * len(actuators)
-        self._outputs = [0.0] * len(actuators)  # in data.ctrl since the last forward pass
+        self._commands = [0.0] * n
+        self._forces = [0.0] * n  # each actuator's force over the next physics step
+        self._changed = False  # a new command changed a feedthrough force after the forward pass
         self._n_steps = len(inputs.time)
         self._fresh = False
         self._warning_numbers = self.data.warning.number  # a live view of MjData's counters
         self.pose_positions = self.pose_quaternions = np.zeros((0, model.nbody, 3))
-        self._n_poses = 0
+        self._n_poses = self._pose_capacity = 0
 
     # -- Plant protocol -------------------------------------------------------------------
     def reset(self) -> None:
@@ -108,30 +112,33 @@ class MujocoPlant:
         for act in self._actuators:
             act.reset()
         self._commands = [0.0] * len(self._actuators)
-        self._outputs = [0.0] * len(self._actuators)
-        self.data.ctrl[:] = 0.0
+        self._forces = [act.output(0.0) for act in self._actuators]
+        self._changed = False
         self.step_index = 0
         self.closure_violation_max_m = 0.0
         self.warning_count = 0
         self._fresh = False
         self._n_poses = 0
 
-    def apply(self, commands: np.ndarray) -> None:
-        self._commands = commands.tolist()
+    def apply(self, commands: list[float]) -> None:
+        self._commands = commands
+        if self._feedthrough:
+            forces = [act.output(c) for act, c in zip(self._actuators, commands, strict=True)]
+            self._changed = forces != self._forces
+            self._forces = forces
 
     def measure(self, out: np.ndarray) -> None:
         if not self._fresh:
             self._set_inputs(min(self.step_index, self._n_steps - 1))
-            self._set_outputs()
+            if self._live:
+                self._ctrl[:] = self._forces
             if self._step_first:
                 mujoco.mj_step(self.model, self.data)
             else:
                 mujoco.mj_forward(self.model, self.data)
             self._fresh = True
-        n = self._n_model_measurements
-        self._measure(out[:n])
-        np.take(self.data.actuator_velocity, self._strut_actuators, out=out[n:])
-        if self._n_poses < len(self.pose_positions):
+        self._measure(out)
+        if self._n_poses < self._pose_capacity:
             self.pose_positions[self._n_poses] = self.data.xpos
             self.pose_quaternions[self._n_poses] = self.data.xquat
             self._n_poses += 1
@@ -141,52 +148,40 @@ class MujocoPlant:
         up to ``n_samples``, in ``pose_positions`` (n, nbody, 3) and ``pose_quaternions``."""
         self.pose_positions = np.zeros((n_samples, self.model.nbody, 3))
         self.pose_quaternions = np.zeros((n_samples, self.model.nbody, 4))
-        self._n_poses = 0
+        self._n_poses, self._pose_capacity = 0, n_samples
 
-    def _append_strut_velocities(self, keys) -> None:
-        """Append ``strut_vel_<c>`` (actuator velocity, m/s, extension +) after the subclass's
-        own measurements, one per suspension actuator ``act_<c>`` (``act`` on a quarter car)."""
-        self._n_model_measurements = len(self.measurement_names)
-        self._strut_actuators = np.array(
-            [self.model.actuator(corner_signal("act", k)).id for k in keys], dtype=int
-        )
-        strut = tuple(corner_signal("strut_vel", k) for k in keys)
-        self.measurement_names = tuple(self.measurement_names) + strut
-
-    def _set_outputs(self) -> bool:
-        """Write each actuator's output for its held command into ``data.ctrl``; True if any
-        changed since the last call (inert actuators stay at the zero of ``reset``)."""
-        if not self._live:
-            return False
-        outputs = [act.output(c) for act, c in zip(self._actuators, self._commands, strict=True)]
-        if outputs == self._outputs:
-            return False
-        self._outputs = outputs
-        self.data.ctrl[: len(outputs)] = outputs
-        return True
+    def _step_actuators(self, rel_vel: list[float]) -> None:
+        """Each actuator's update over the physics step just taken, with its held command and
+        the strut extension rate ``rel_vel`` at the step's start; the returned forces act over
+        the next step (for an ideal actuator: its held command)."""
+        dt = self.dt
+        self._forces = [
+            step(dt, command, vel)
+            for step, command, vel in zip(
+                self._actuator_steps, self._commands, rel_vel, strict=True
+            )
+        ]
 
     def advance(self, n_steps: int) -> None:
-        m, d, dt, opt = self.model, self.data, self.dt, self._opt
-        commands = self._commands
-        stepped = [(act, commands[i], i) for i, act in self._live]
-        vel = d.actuator_velocity
+        m, d, opt, live = self.model, self.data, self._opt, self._live
         opt.disableflags |= _NO_SENSORS  # sensors are read only by measure
         try:
             for _ in range(n_steps):
                 if self._fresh:  # measure's forward pass is this step's
-                    if not self._step_first:  # measure did not integrate
-                        if self._set_outputs():
-                            mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 1)
-                        self._integrate(m, d)
                     self._fresh = False
+                    if not self._step_first:  # measure did not integrate
+                        if self._changed:
+                            self._ctrl[:] = self._forces
+                            mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 1)
+                            self._changed = False
+                        self._integrate(m, d)
                 else:
                     self._set_inputs(self.step_index)
-                    self._set_outputs()
+                    if live:
+                        self._ctrl[:] = self._forces
                     mujoco.mj_step(m, d)
-                if stepped:
-                    rel_vel = vel.tolist()
-                    for act, command, i in stepped:
-                        act.step(dt, command, rel_vel[i])
+                if live:
+                    self._step_actuators(self._velocity.tolist())
                 self.step_index += 1
         finally:
             opt.disableflags &= ~_NO_SENSORS
@@ -275,8 +270,12 @@ class LumpedMujocoPlant(MujocoPlant):
         self.static_tire_load = dict(lm.static_tire_load)
         self.command_names = tuple(corner_signal("act_demand", k) for k in keys)
         act_names = tuple(corner_signal("act_force", k) for k in keys)
-        self.measurement_names = lm.outputs + act_names
-        self._append_strut_velocities(keys)
+        strut = tuple(corner_signal("strut_vel", k) for k in keys)
+        self.measurement_names = lm.outputs + act_names + strut
+        self._n_model_measurements = len(lm.outputs) + len(act_names)
+        self._strut_actuators = np.array(
+            [self.model.actuator(corner_signal("act", k)).id for k in keys], dtype=int
+        )
 
         nc, nq = len(lm.corners), len(lm.dofs)
         act_cols = [lm.inputs.index(corner_signal("act_force", k)) for k in keys]
@@ -375,7 +374,9 @@ class LumpedMujocoPlant(MujocoPlant):
         z[sa] = d.qacc
         z[sf] = self._act_force
         z[se] = self._exo[min(self.step_index, self._n_steps - 1)]
-        np.dot(self._weights, z, out=out)
+        n = self._n_model_measurements
+        np.dot(self._weights, z, out=out[:n])
+        np.take(d.actuator_velocity, self._strut_actuators, out=out[n:])
 
 
 ROAD_GRID_M = 0.005  # road sampled once on this grid, interpolated linearly each step
@@ -450,14 +451,15 @@ class MultibodyPlant(MujocoPlant):
                 )
             ]
         names += [f"act_force_{c}" for c in mb.CORNERS]
+        names += [f"strut_vel_{c}" for c in mb.CORNERS]
         self.measurement_names = tuple(names)
-        self._append_strut_velocities(mb.CORNERS)
         self._build_measurement_map()
         self._half_z = spec.pad_half_size[2]
         self._pad_pos, self._pad_quat = self.data.mocap_pos, self.data.mocap_quat
-        self._road_now = [0.0] * 4
+        self._pad_z = self._pad_pos[:, 2]  # a view: writes move the pads
+        self._sensordata = self.data.sensordata
         self._rig_road = np.asarray(inputs.road, dtype=float)
-        self._rig_road_rows = self._rig_road.tolist()
+        self._pad_heights = self._rig_road - self._half_z  # pad centre heights on the rig
         self._wheel_bodies = [
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{c}") for c in mb.CORNERS
         ]
@@ -489,8 +491,7 @@ class MultibodyPlant(MujocoPlant):
         self.static_tire_load = {
             c: float(d.sensordata[self._sensor(f"tire_force_{c}")]) for c in mb.CORNERS
         }
-        np.take(d.sensordata, self._sel, out=self._buf)
-        raw = self._weights @ self._buf
+        raw = self._weights @ d.sensordata
         self._offset = np.where(self._is_position, raw, 0.0)
         self._offset[self.measurement_names.index("heave_acc")] = GRAVITY
         self._static_angles = self._pitch_roll(d.sensordata)
@@ -513,7 +514,9 @@ class MultibodyPlant(MujocoPlant):
         )
 
     def _build_measurement_map(self) -> None:
-        """Linear outputs as ``W @ sensordata[sel] - offset``; pitch, roll, road set apart."""
+        """Every measurement but pitch and roll as ``W @ sensordata - offset``. Each row of W
+        has at most two weights, each +-1: the result does not depend on the summation order
+        (a batch computes it for many cars at once, to the bit)."""
         rows = []  # (output, [(sensor, component, sign)], is_position)
         rows += [
             ("heave", [("cg_pos", 2, 1)], True),
@@ -534,28 +537,20 @@ class MultibodyPlant(MujocoPlant):
                 (f"wheel_{c}", [(f"wheel_pos_{c}", 2, 1)], True),
                 (f"wheel_vel_{c}", [(f"wheel_vel_{c}", 2, 1)], False),
                 (f"tire_load_{c}", [(f"tire_force_{c}", 0, 1)], True),
+                (f"road_{c}", [(f"road_{c}", 2, 1)], False),
                 (f"act_force_{c}", [(f"act_force_{c}", 0, 1)], False),
+                (f"strut_vel_{c}", [(f"strut_vel_{c}", 0, 1)], False),
             ]
-        sel: list[int] = []
-        entries = []
-        for name, terms, _ in rows:
+        names = self.measurement_names
+        self._weights = np.zeros((len(names), self.model.nsensordata))
+        self._is_position = np.zeros(len(names), dtype=bool)
+        for name, terms, is_position in rows:
             for sensor, comp, sign in terms:
-                idx = self._sensor(sensor) + comp
-                if idx not in sel:
-                    sel.append(idx)
-                entries.append((self.measurement_names.index(name), sel.index(idx), sign))
-        self._weights = np.zeros((self._n_model_measurements, len(sel)))
-        for i, j, sign in entries:
-            self._weights[i, j] += sign
-        self._is_position = np.zeros(self._n_model_measurements, dtype=bool)
-        for name, _, is_pos in rows:
-            self._is_position[self.measurement_names.index(name)] = is_pos
-        self._sel = np.array(sel)
-        self._buf = np.zeros(len(sel))
+                self._weights[names.index(name), self._sensor(sensor) + comp] += sign
+            self._is_position[names.index(name)] = is_position
         self._quat_adr = self._sensor("cg_quat")
-        self._i_pitch = self.measurement_names.index("pitch")
-        self._i_roll = self.measurement_names.index("roll")
-        self._i_road = [self.measurement_names.index(f"road_{c}") for c in mb.CORNERS]
+        self._i_pitch = names.index("pitch")
+        self._i_roll = names.index("roll")
 
     def _pitch_roll(self, sensordata: np.ndarray) -> tuple[float, float]:
         """Pitch about +y (nose down positive) and roll about +x (right side down positive)
@@ -570,29 +565,21 @@ class MultibodyPlant(MujocoPlant):
 
     def _measure(self, out: np.ndarray, sensordata: np.ndarray | None = None) -> None:
         """The measurements from ``sensordata`` (default this plant's ``data.sensordata``; a
-        batch passes its car's row) and the road under the pads."""
-        sensordata = self.data.sensordata if sensordata is None else sensordata
-        np.take(sensordata, self._sel, out=self._buf)
-        np.dot(self._weights, self._buf, out=out)
+        batch passes its car's row)."""
+        sensordata = self._sensordata if sensordata is None else sensordata
+        np.dot(self._weights, sensordata, out=out)
         out -= self._offset
         pitch, roll = self._pitch_roll(sensordata)
         out[self._i_pitch] = pitch - self._static_angles[0]
         out[self._i_roll] = roll - self._static_angles[1]
-        for i, value in zip(self._i_road, self._road_now, strict=True):
-            out[i] = value
 
     # -- inputs ---------------------------------------------------------------------------
     def _set_pads_flat(self, height: float) -> None:
-        self._pad_pos[:, 2] = height - self._half_z
-        self._road_now = [height] * 4
+        self._pad_z[:] = height - self._half_z
 
     def _set_inputs(self, k: int) -> None:
         if self.test_mode == "rig":
-            road = self._rig_road_rows[k]
-            pads, half = self._pad_pos, self._half_z
-            for i, height in enumerate(road):
-                pads[i, 2] = height - half
-            self._road_now = road
+            self._pad_z[:] = self._pad_heights[k]
         else:
             self._road_step(k)
 
@@ -692,7 +679,6 @@ class MultibodyPlant(MujocoPlant):
             half_angle = -0.5 * np.arctan(slope)
             quats[i][0] = np.cos(half_angle)
             quats[i][2] = np.sin(half_angle)
-            self._road_now[i] = height
 
     # -- divergence -----------------------------------------------------------------------
     def _constraint_errors(self) -> tuple[float, float]:
