@@ -17,6 +17,7 @@ Reference controllers: :class:`BounceFLC` and :class:`PitchFLC` (Ref A) and :cla
 
 from __future__ import annotations
 
+import array
 import functools
 import hashlib
 
@@ -260,7 +261,7 @@ class CompiledMamdani:
             float(e_nodes[-1]),
             float(ec_nodes[0]),
             float(ec_nodes[-1]),
-            surface.tolist(),
+            array.array("d", surface.tobytes()),  # contiguous: neighbours share cache lines
         )
 
     def evaluate(self, e: float, ec: float) -> float:

@@ -8,7 +8,8 @@
   (rad/s, Simulink's ``N``; time constant ``1/N``), backward Euler,
   ``D[k] = (D[k-1]/N + kd*(e[k] - e[k-1]))/(1/N + dt)`` (stable and ringing-free for any ``dt``);
   the error before the first sample is zero (the loop starts at rest);
-- output saturation at ``±output_limit``.
+- output saturation at ``±output_limit``, after an optional feed-forward term is added (the
+  back-calculation then sees the output actually applied).
 
 :class:`ForceTrackingLoop` composes any force-demand controller (commands ``act_demand_<c>``) with
 one PID per corner: error ``act_demand_<c> - act_force_<c>`` (N), output ``valve_<c>`` (V).
@@ -51,11 +52,20 @@ class PIDGains:
 
 
 class PID:
-    """Discrete PID with filtered derivative, saturation and back-calculation anti-windup."""
+    """``channels`` parallel discrete PIDs with the same gains (one per corner), each with a
+    filtered derivative, saturation and back-calculation anti-windup; ``update`` takes and
+    returns one value per channel."""
 
-    def __init__(self, gains: PIDGains, output_limit: float = math.inf, anti_windup: bool = True):
+    def __init__(
+        self,
+        gains: PIDGains,
+        output_limit: float = math.inf,
+        anti_windup: bool = True,
+        channels: int = 1,
+    ):
         self.gains = gains
         self.output_limit = output_limit
+        self.channels = channels
         self.kp, self.ki, self.kd = gains.kp, gains.ki, gains.kd
         self._filter_time = 1.0 / gains.derivative_filter
         tracking = gains.tracking_time
@@ -66,22 +76,32 @@ class PID:
         self.reset()
 
     def reset(self) -> None:
-        self.integral = 0.0
-        self.derivative = 0.0
-        self._previous_error = 0.0
+        self.integral = [0.0] * self.channels
+        self.derivative = [0.0] * self.channels
+        self._previous_error = [0.0] * self.channels
 
-    def update(self, error: float, dt: float) -> float:
-        """Output for ``error`` over the next ``dt`` (s)."""
-        tf = self._filter_time
-        self.derivative = (tf * self.derivative + self.kd * (error - self._previous_error)) / (
-            tf + dt
-        )
-        self._previous_error = error
-        raw = self.kp * error + self.integral + self.derivative
-        limit = self.output_limit
-        output = -limit if raw < -limit else limit if raw > limit else raw
-        self.integral += dt * (self.ki * error + self._tracking_gain * (output - raw))
-        return output
+    def update(
+        self, errors: list[float], dt: float, feedforward: list[float] | None = None
+    ) -> list[float]:
+        """Outputs for ``errors`` (one per channel) over the next ``dt`` (s); ``feedforward``
+        (one per channel) is added before the saturation, so the anti-windup sees the output
+        actually applied."""
+        tf, kp, ki, kd = self._filter_time, self.kp, self.ki, self.kd
+        tracking, limit = self._tracking_gain, self.output_limit
+        integral, derivative, previous = self.integral, self.derivative, self._previous_error
+        blend = 1.0 / (tf + dt)
+        outputs = []
+        for i, error in enumerate(errors):
+            rate = (tf * derivative[i] + kd * (error - previous[i])) * blend
+            derivative[i] = rate
+            previous[i] = error
+            raw = kp * error + integral[i] + rate
+            if feedforward is not None:
+                raw += feedforward[i]
+            output = -limit if raw < -limit else limit if raw > limit else raw
+            integral[i] += dt * (ki * error + tracking * (output - raw))
+            outputs.append(output)
+        return outputs
 
 
 def force_loop_gains(
@@ -135,7 +155,7 @@ HYDRAULIC_FORCE_LOOP_GAINS = force_loop_gains(
 
 class ForceTrackingLoop:
     """``outer`` (force demands ``act_demand_<c>``) followed by one PID per corner writing
-    ``valve_<c>`` (V, clipped to ``v_max``).
+    ``valve_<c>`` (V, PID plus flow feed-forward, clipped to ``v_max``).
 
     Measurements: ``outer.measurements`` then the ``act_force_<c>`` and ``strut_vel_<c>`` it
     lacks; the outer controller receives this whole list and reads its own entries by position
@@ -181,9 +201,9 @@ class ForceTrackingLoop:
         self.monitor_names = tuple(outer.monitor_names) + demand_names
         self.monitor = [0.0] * len(self.monitor_names)
         self._n_outer_monitor = len(outer.monitor_names)
-        self._loops = tuple(
+        self.pid = PID(gains, output_limit=v_max, channels=len(corners))
+        self._channels = tuple(
             (
-                PID(gains, output_limit=v_max),
                 outer.commands.index(demand),
                 self.measurements.index(force),
                 self.measurements.index(vel),
@@ -206,31 +226,26 @@ class ForceTrackingLoop:
 
     def reset(self) -> None:
         self.outer.reset()
-        for pid, _, _, _ in self._loops:
-            pid.reset()
+        self.pid.reset()
         self._previous_vel = [0.0] * len(self.corners)
         for i in range(len(self.monitor)):
             self.monitor[i] = 0.0
 
     def step(self, t: float, y: list[float], dt: float) -> list[float]:
-        demands = self.outer.step(t, y, dt)
-        monitor = self.monitor
-        outer_monitor = self.outer.monitor
-        n = self._n_outer_monitor
-        for i in range(n):
-            monitor[i] = outer_monitor[i]
-        commands = []
-        v_max, feedforward, lead = self._v_max, self._feedforward, self._lead
-        previous = self._previous_vel
-        for i, (pid, demand_index, force_index, vel_index) in enumerate(self._loops):
+        outer = self.outer
+        demands = outer.step(t, y, dt)
+        monitor, n = self.monitor, self._n_outer_monitor
+        monitor[:n] = outer.monitor
+        feedforward, rate, previous = self._feedforward, self._lead / dt, self._previous_vel
+        errors, flows = [], []
+        for i, (demand_index, force_index, vel_index) in enumerate(self._channels):
             demand = demands[demand_index]
-            monitor[n] = demand
-            n += 1
+            monitor[n + i] = demand
+            errors.append(demand - y[force_index])
             vel = y[vel_index]
-            flow = feedforward * (vel + lead * (vel - previous[i]) / dt)
+            flows.append(feedforward * (vel + rate * (vel - previous[i])))
             previous[i] = vel
-            valve = pid.update(demand - y[force_index], dt) + flow
-            commands.append(max(-v_max, min(v_max, valve)))
+        commands = self.pid.update(errors, dt, flows)
         for i in self._passthrough:
             commands.append(demands[i])
         return commands

@@ -1,16 +1,18 @@
 """Suspension actuators: physical devices the plant integrates at the physics rate.
 
-Common API: ``reset()``, ``output(command) -> force`` (N), ``step(dt, command, rel_vel) -> force``,
-the attribute ``force`` (N) and the class flags ``feedthrough`` and ``inert`` (no force, no state:
-a plant may skip it). A plant applies ``output(command)``
-over its next physics step, then calls ``step`` with the strut velocity at the start of that step:
-for the lag and hydraulic actuators the force is a state, so ``output`` is the force now and the
-command acts only through ``step`` (no feedthrough); the ideal actuator's force is the command.
-The force acts between body and wheel, positive pushes the body up and the wheel down;
-``rel_vel`` (m/s) is the rate of suspension travel, extension positive (``dz_body - dz_wheel``).
-``command`` is a force demand (N) for :class:`IdealActuator` and :class:`LagActuator` and a valve
-voltage (V) for :class:`HydraulicActuator`. Commands are held constant over ``dt``. ``step``
-works on plain floats.
+Each class is a bank of ``channels`` identical actuators, one per actuated corner, stepped
+together (one call per physics step for the whole car). Common API, one value per channel in
+each list: ``reset()``, ``output(commands) -> forces`` (N), ``step(dt, commands, rel_vels) ->
+forces``, the attribute ``forces`` (N) and the class flags ``feedthrough`` and ``inert`` (no force,
+no state: a plant may skip it). A plant applies ``output(commands)`` over the physics step after a
+new command and each ``step``'s result over the step after it; ``step`` gets the strut velocities
+at the start of the step just taken. For the lag and hydraulic actuators the force is a state, so
+``output`` is the force now and a command acts only through ``step`` (no feedthrough); the ideal
+actuator's force is the command. The force acts between body and wheel, positive pushes the body
+up and the wheel down; ``rel_vels`` (m/s) are the rates of suspension travel, extension positive
+(``dz_body - dz_wheel``). ``commands`` are force demands (N) for :class:`IdealActuator` and
+:class:`LagActuator` and valve voltages (V) for :class:`HydraulicActuator`, held constant over
+``dt``. Everything works on plain floats.
 """
 
 from __future__ import annotations
@@ -30,20 +32,23 @@ def _clip(value: float, limit: float) -> float:
 
 
 class NoActuator:
-    """A strut without an actuator (a passive car): zero force whatever the command."""
+    """Struts without actuators (a passive car): zero force whatever the command."""
 
     feedthrough = False
     inert = True
-    force = 0.0
+
+    def __init__(self, channels: int = 1):
+        self.channels = channels
+        self.forces = [0.0] * channels
 
     def reset(self) -> None:
         """Stateless."""
 
-    def output(self, command: float) -> float:
-        return 0.0
+    def output(self, commands: list[float]) -> list[float]:
+        return [0.0] * self.channels
 
-    def step(self, dt: float, command: float, rel_vel: float) -> float:
-        return 0.0
+    def step(self, dt: float, commands: list[float], rel_vels: list[float]) -> list[float]:
+        return [0.0] * self.channels
 
 
 class IdealActuator:
@@ -52,19 +57,21 @@ class IdealActuator:
     feedthrough = True
     inert = False
 
-    def __init__(self, force_limit: float = math.inf):
+    def __init__(self, force_limit: float = math.inf, channels: int = 1):
         self.force_limit = force_limit
-        self.force = 0.0
+        self.channels = channels
+        self.forces = [0.0] * channels
 
     def reset(self) -> None:
-        self.force = 0.0
+        self.forces = [0.0] * self.channels
 
-    def output(self, command: float) -> float:
-        return _clip(command, self.force_limit)
+    def output(self, commands: list[float]) -> list[float]:
+        limit = self.force_limit
+        return [-limit if c < -limit else limit if c > limit else c for c in commands]
 
-    def step(self, dt: float, command: float, rel_vel: float) -> float:
-        self.force = _clip(command, self.force_limit)
-        return self.force
+    def step(self, dt: float, commands: list[float], rel_vels: list[float]) -> list[float]:
+        self.forces = self.output(commands)
+        return self.forces
 
 
 class LagActuator:
@@ -73,28 +80,33 @@ class LagActuator:
     feedthrough = False
     inert = False
 
-    def __init__(self, time_constant: float, force_limit: float = math.inf):
+    def __init__(self, time_constant: float, force_limit: float = math.inf, channels: int = 1):
         if time_constant <= 0.0:
             raise ValueError("time_constant must be positive")
         self.time_constant = time_constant
         self.force_limit = force_limit
-        self.force = 0.0
+        self.channels = channels
+        self.forces = [0.0] * channels
         self._dt = -1.0
         self._decay = 0.0
 
     def reset(self) -> None:
-        self.force = 0.0
+        self.forces = [0.0] * self.channels
 
-    def output(self, command: float) -> float:
-        return self.force
+    def output(self, commands: list[float]) -> list[float]:
+        return list(self.forces)
 
-    def step(self, dt: float, command: float, rel_vel: float) -> float:
+    def step(self, dt: float, commands: list[float], rel_vels: list[float]) -> list[float]:
         if dt != self._dt:
             self._dt = dt
             self._decay = math.exp(-dt / self.time_constant)
-        target = _clip(command, self.force_limit)
-        self.force = target + (self.force - target) * self._decay
-        return self.force
+        decay, limit = self._decay, self.force_limit
+        forces = []
+        for command, force in zip(commands, self.forces, strict=True):
+            target = -limit if command < -limit else limit if command > limit else command
+            forces.append(target + (force - target) * decay)
+        self.forces = forces
+        return forces
 
 
 @dataclass(frozen=True)
@@ -142,8 +154,8 @@ class HydraulicParams:
 
 
 class HydraulicActuator:
-    """Ref A's electro-hydraulic actuator driven by a valve voltage ``v`` (V), clipped to
-    ``voltage_limit``::
+    """Ref A's electro-hydraulic actuator per channel, driven by a valve voltage ``v`` (V),
+    clipped to ``voltage_limit``::
 
         df_a/dt = c_v*x_v - k_h*rel_vel - leakage_rate*f_a
         dx_v/dt = (spool_gain*v - x_v)/tau_v
@@ -162,58 +174,76 @@ class HydraulicActuator:
     feedthrough = False
     inert = False
 
-    def __init__(self, params: HydraulicParams | None = None):
+    def __init__(self, params: HydraulicParams | None = None, channels: int = 1):
         self.params = params or HydraulicParams()
         if self.params.model not in ("linear", "nonlinear"):
             raise ValueError(f"unknown hydraulic model {self.params.model!r}")
         p = self.params
+        self.channels = channels
         self._nonlinear = p.model == "nonlinear"
         self._c_v = p.spool_force_rate
         self._k_h = p.hydraulic_stiffness
         self._leak = p.leakage_rate
         self._valve_rate = 1.0 / p.valve_time_constant
+        self._voltage_limit, self._force_limit = p.voltage_limit, p.force_limit
         x_max = p.spool_gain * p.voltage_limit
         self.fastest_eigenvalue = max(
             self._valve_rate,
             p.leakage_rate + p.gamma * x_max / (2.0 * math.sqrt(p.supply_pressure)),
         )
         self._dt = -1.0
-        self.force = 0.0
-        self.spool = 0.0
         self.n_sub = 1
+        self.reset()
 
     def reset(self) -> None:
-        self.force = 0.0
-        self.spool = 0.0
+        self.forces = [0.0] * self.channels
+        self.spools = [0.0] * self.channels  # spool displacements (m)
 
-    def output(self, command: float) -> float:
-        return self.force
+    def output(self, commands: list[float]) -> list[float]:
+        return list(self.forces)
 
     def _prepare(self, dt: float) -> None:
-        """Per-``dt`` coefficients (recomputed only when ``dt`` changes)."""
+        """Per-``dt`` coefficients (recomputed only when ``dt`` changes). Linear model over a
+        step with the spool target ``x_t = spool_gain*v`` and ``rel_vel`` held, from
+        ``f0``, ``x0``: ``f = e2*f0 + c_v*(phi2*x_t + psi*(x0 - x_t)) - k_h*phi2*rel_vel``,
+        ``x = x_t + e1*(x0 - x_t)``, with ``e_i = exp(-a_i*dt)`` (``a1 = 1/tau_v``,
+        ``a2 = leakage_rate``), ``phi2 = (1 - e2)/a2``, ``psi = (e1 - e2)/(a2 - a1)``."""
         self._dt = dt
+        p = self.params
         a1, a2 = self._valve_rate, self._leak
         e1, e2 = math.exp(-a1 * dt), math.exp(-a2 * dt)
-        self._e1, self._e2 = e1, e2
-        self._phi2 = (1.0 - e2) / a2 if a2 > 0.0 else dt
-        self._psi = (e1 - e2) / (a2 - a1) if a1 != a2 else dt * e1
+        phi2 = (1.0 - e2) / a2 if a2 > 0.0 else dt
+        psi = (e1 - e2) / (a2 - a1) if a1 != a2 else dt * e1
+        self._force_decay = e2
+        self._force_per_volt = self._c_v * (phi2 - psi) * p.spool_gain
+        self._force_per_spool = self._c_v * psi
+        self._force_per_rel_vel = self._k_h * phi2
+        self._spool_per_volt = (1.0 - e1) * p.spool_gain
+        self._spool_decay = e1
         self.n_sub = max(1, math.ceil(dt * self.fastest_eigenvalue / 0.5)) if self._nonlinear else 1
 
-    def step(self, dt: float, command: float, rel_vel: float) -> float:
+    def step(self, dt: float, commands: list[float], rel_vels: list[float]) -> list[float]:
         if dt != self._dt:
             self._prepare(dt)
-        p = self.params
-        spool_target = p.spool_gain * _clip(command, p.voltage_limit)
         if self._nonlinear:
-            return self._step_nonlinear(dt, spool_target, rel_vel)
-        x0 = self.spool
-        drive = self._c_v * spool_target - self._k_h * rel_vel
-        force = (
-            self._e2 * self.force + drive * self._phi2 + self._c_v * (x0 - spool_target) * self._psi
-        )
-        self.spool = spool_target + (x0 - spool_target) * self._e1
-        self.force = _clip(force, p.force_limit)
-        return self.force
+            return self._step_nonlinear(dt, commands, rel_vels)
+        v_max, f_max = self._voltage_limit, self._force_limit
+        force_decay, per_volt = self._force_decay, self._force_per_volt
+        per_spool, per_rel_vel = self._force_per_spool, self._force_per_rel_vel
+        spool_per_volt, spool_decay = self._spool_per_volt, self._spool_decay
+        forces, spools = self.forces, self.spools
+        for i, command in enumerate(commands):
+            volts = -v_max if command < -v_max else v_max if command > v_max else command
+            spool = spools[i]
+            force = (
+                force_decay * forces[i]
+                + per_volt * volts
+                + per_spool * spool
+                - per_rel_vel * rel_vels[i]
+            )
+            spools[i] = spool_per_volt * volts + spool_decay * spool
+            forces[i] = -f_max if force < -f_max else f_max if force > f_max else force
+        return list(forces)
 
     def _pressure_rate(self, pressure: float, spool: float, rel_vel: float) -> float:
         p = self.params
@@ -221,30 +251,35 @@ class HydraulicActuator:
         flow = p.gamma * spool * math.sqrt(drop) if drop > 0.0 else 0.0
         return -self._leak * pressure - p.alpha * p.piston_area * rel_vel + flow
 
-    def _step_nonlinear(self, dt: float, spool_target: float, rel_vel: float) -> float:
+    def _step_nonlinear(
+        self, dt: float, commands: list[float], rel_vels: list[float]
+    ) -> list[float]:
         p = self.params
         h = dt / self.n_sub
         rate = self._valve_rate
-        pressure = self.force / p.piston_area
-        spool = self.spool
         ps = p.supply_pressure
-        for _ in range(self.n_sub):
-            k1p = self._pressure_rate(pressure, spool, rel_vel)
-            k1x = rate * (spool_target - spool)
-            x2 = spool + 0.5 * h * k1x
-            k2p = self._pressure_rate(pressure + 0.5 * h * k1p, x2, rel_vel)
-            k2x = rate * (spool_target - x2)
-            x3 = spool + 0.5 * h * k2x
-            k3p = self._pressure_rate(pressure + 0.5 * h * k2p, x3, rel_vel)
-            k3x = rate * (spool_target - x3)
-            x4 = spool + h * k3x
-            k4p = self._pressure_rate(pressure + h * k3p, x4, rel_vel)
-            k4x = rate * (spool_target - x4)
-            pressure = _clip(pressure + h * (k1p + 2.0 * k2p + 2.0 * k3p + k4p) / 6.0, ps)
-            spool += h * (k1x + 2.0 * k2x + 2.0 * k3x + k4x) / 6.0
-        self.spool = spool
-        self.force = _clip(p.piston_area * pressure, p.force_limit)
-        return self.force
+        for i, command in enumerate(commands):
+            spool_target = p.spool_gain * _clip(command, p.voltage_limit)
+            rel_vel = rel_vels[i]
+            pressure = self.forces[i] / p.piston_area
+            spool = self.spools[i]
+            for _ in range(self.n_sub):
+                k1p = self._pressure_rate(pressure, spool, rel_vel)
+                k1x = rate * (spool_target - spool)
+                x2 = spool + 0.5 * h * k1x
+                k2p = self._pressure_rate(pressure + 0.5 * h * k1p, x2, rel_vel)
+                k2x = rate * (spool_target - x2)
+                x3 = spool + 0.5 * h * k2x
+                k3p = self._pressure_rate(pressure + 0.5 * h * k2p, x3, rel_vel)
+                k3x = rate * (spool_target - x3)
+                x4 = spool + h * k3x
+                k4p = self._pressure_rate(pressure + h * k3p, x4, rel_vel)
+                k4x = rate * (spool_target - x4)
+                pressure = _clip(pressure + h * (k1p + 2.0 * k2p + 2.0 * k3p + k4p) / 6.0, ps)
+                spool += h * (k1x + 2.0 * k2x + 2.0 * k3x + k4x) / 6.0
+            self.spools[i] = spool
+            self.forces[i] = _clip(p.piston_area * pressure, p.force_limit)
+        return list(self.forces)
 
 
 def hydraulic_transfer_function(
@@ -270,9 +305,9 @@ def hydraulic_transfer_function(
 
 
 def actuator_from_config(
-    cfg: dict,
+    cfg: dict, channels: int = 1
 ) -> NoActuator | IdealActuator | LagActuator | HydraulicActuator:
-    """Build an actuator from ``{"kind": ..., ...}``.
+    """A bank of ``channels`` actuators from ``{"kind": ..., ...}``.
 
     ``"none"``: no options; ``"ideal"``: ``force_limit``; ``"lag"``: ``time_constant``,
     ``force_limit``; ``"hydraulic"``: ``params`` (a TOML path, default
@@ -282,12 +317,12 @@ def actuator_from_config(
     options = dict(cfg)
     kind = options.pop("kind", "ideal")
     if kind == "none":
-        return NoActuator(**options)
+        return NoActuator(channels, **options)
     if kind == "ideal":
-        return IdealActuator(**options)
+        return IdealActuator(**options, channels=channels)
     if kind == "lag":
-        return LagActuator(**options)
+        return LagActuator(**options, channels=channels)
     if kind == "hydraulic":
         path = options.pop("params", None)
-        return HydraulicActuator(HydraulicParams.from_toml(path, **options))
+        return HydraulicActuator(HydraulicParams.from_toml(path, **options), channels)
     raise ValueError(f"unknown actuator kind {kind!r} (none, ideal, lag, hydraulic)")

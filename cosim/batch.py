@@ -142,7 +142,7 @@ class _Lockstep:
         self.mocap, self.ctrl = b.bind("mocap_pos"), b.bind("ctrl")
         self.pads = np.array([p._pad_heights for p in plants])  # (car, step, corner)
         self.live = [i for i, p in enumerate(plants) if p._live]
-        self._n_act = len(plants[0]._actuators)
+        self._n_act = plants[0].actuator.channels
         self._weights = plants[0]._weights
         self._offsets = np.array([p._offset for p in plants])
         self._rows = np.zeros((len(plants), len(plants[0].measurement_names)))

@@ -142,8 +142,9 @@ def on_twin(sim: Simulation, lumped: LumpedModel) -> Simulation:
     """``sim`` (a linear-engine build) with its plant replaced by ``lumped``'s twin (same inputs,
     actuators, command names and controller)."""
     plant = sim.plant
-    actuators = dict(zip(plant.actuated, plant.actuators, strict=True))
-    twin_plant = LinearPlant(lumped, sim.inputs, plant.dt, actuators, plant.command_names)
+    twin_plant = LinearPlant(
+        lumped, sim.inputs, plant.dt, plant.actuator, plant.actuated, plant.command_names
+    )
     return dataclasses.replace(sim, plant=twin_plant)
 
 

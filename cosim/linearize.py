@@ -87,7 +87,7 @@ def rig_plant(scenario: Scenario, source: Path | None, inputs: PlantInputs) -> M
         inputs,
         timestep=scenario.sim.timestep,
         integrator=scenario.sim.integrator,
-        actuators={k: IdealActuator() for k in keys},
+        actuator=IdealActuator(channels=len(keys)),
         test_mode="rig",
         spring=scenario.vehicle.spring,
     )

@@ -173,6 +173,7 @@ class Master:
         self.bounds = physical_bounds(plant.measurement_names)
         self._magnitude = np.zeros(len(self.bounds))
         self._within = np.zeros(len(self.bounds), dtype=bool)
+        self._n_measurements = len(self.bounds)
         self._has_monitor = bool(controller.monitor_names)
         self.k = 0
 
@@ -186,7 +187,7 @@ class Master:
         row = rec.measurements[k]
         plant.measure(row)
         np.less_equal(np.abs(row, out=self._magnitude), self.bounds, out=self._within)
-        if not self._within.all():  # NaN and Inf fail the comparison too
+        if np.count_nonzero(self._within) < self._n_measurements:  # NaN, Inf fail it too
             cause = _out_of_bounds(row, self.bounds, plant.measurement_names)
             raise SimulationDiverged(k * self.interval, cause)
         if self.delay:

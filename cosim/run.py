@@ -148,7 +148,7 @@ def build(
     act_cfg = {"kind": "none"} if passive else actuator_config(scenario, source)
     has_seat = twin_model == "full-seat"
     actuated = [*corners, "seat"] if has_seat else list(corners)
-    actuators = {c: actuator_from_config(act_cfg) for c in actuated}
+    actuator_bank = actuator_from_config(act_cfg, channels=len(actuated))
     command = "valve" if actuator == "hydraulic" else "act_demand"
     command_names = tuple(
         ("act_demand_seat" if c == "seat" else corner_signal(command, c)) for c in actuated
@@ -169,7 +169,9 @@ def build(
     controller = build_controller(scenario.controller.type, scenario.controller.options(), ctx)
     files: dict[str, str] = {}
     if sim.engine == "linear":
-        plant = LinearPlant(lumped, inputs, sim.timestep, actuators, command_names)
+        plant = LinearPlant(
+            lumped, inputs, sim.timestep, actuator_bank, tuple(actuated), command_names
+        )
     else:
         from cosim.plants.mujoco import build_mujoco_plant
 
@@ -179,7 +181,7 @@ def build(
             inputs,
             timestep=sim.timestep,
             integrator=sim.integrator,
-            actuators=actuators,
+            actuator=actuator_bank,
             command_names=command_names,
             test_mode=vehicle.test_mode,
             road=road,

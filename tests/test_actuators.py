@@ -18,7 +18,9 @@ from cosim.actuators import (
 
 
 def simulate(actuator, dt, commands, rel_vels):
-    return np.array([actuator.step(dt, u, w) for u, w in zip(commands, rel_vels, strict=True)])
+    return np.array(
+        [actuator.step(dt, [u], [w])[0] for u, w in zip(commands, rel_vels, strict=True)]
+    )
 
 
 def test_parameter_file_matches_defaults():
@@ -66,14 +68,14 @@ def test_hydraulic_limits(model):
     actuator = HydraulicActuator(params)
     force = simulate(actuator, 1e-3, np.full(2000, 100.0), np.zeros(2000))
     assert np.all(np.abs(force) <= params.force_limit)
-    assert actuator.spool == pytest.approx(params.spool_gain * params.voltage_limit, rel=1e-6)
+    assert actuator.spools[0] == pytest.approx(params.spool_gain * params.voltage_limit, rel=1e-6)
     assert force[-1] > 0.9 * params.force_limit
 
 
 def test_hydraulic_piston_velocity_sign():
     actuator = HydraulicActuator()
-    actuator.step(1e-3, 0.0, 0.01)  # extension lowers the load pressure
-    assert actuator.force < 0.0
+    actuator.step(1e-3, [0.0], [0.01])  # extension lowers the load pressure
+    assert actuator.forces[0] < 0.0
 
 
 def test_lag_matches_exponential():
@@ -88,12 +90,25 @@ def test_lag_and_ideal_limits():
     lag = LagActuator(0.01, force_limit=1000.0)
     assert max(simulate(lag, 1e-3, np.full(200, 5e3), np.zeros(200))) <= 1000.0
     ideal = IdealActuator(force_limit=1000.0)
-    assert ideal.step(1e-3, -5e3, 0.0) == -1000.0
-    assert ideal.step(1e-3, 300.0, 0.0) == 300.0
+    assert ideal.step(1e-3, [-5e3, 300.0], [0.0, 0.0]) == [-1000.0, 300.0]
+
+
+def test_channels_are_independent_actuators():
+    """A four-channel bank gives each channel what a one-channel actuator gives it alone."""
+    rng = np.random.default_rng(1)
+    volts, rel_vels = rng.normal(0.0, 4.0, (300, 4)).tolist(), rng.normal(0.0, 0.2, (300, 4))
+    for model in ("linear", "nonlinear"):
+        params = replace(HydraulicParams(), model=model)
+        bank = HydraulicActuator(params, channels=4)
+        single = [HydraulicActuator(params) for _ in range(4)]
+        for v, w in zip(volts, rel_vels.tolist(), strict=True):
+            alone = [a.step(1e-3, [v[i]], [w[i]])[0] for i, a in enumerate(single)]
+            assert bank.step(1e-3, v, w) == alone
 
 
 def test_actuator_from_config():
     assert isinstance(actuator_from_config({"kind": "ideal"}), IdealActuator)
+    assert actuator_from_config({"kind": "hydraulic"}, channels=4).channels == 4
     assert actuator_from_config({"kind": "lag", "time_constant": 0.01}).time_constant == 0.01
     hydraulic = actuator_from_config({"kind": "hydraulic", "model": "nonlinear"})
     assert hydraulic.params.model == "nonlinear"

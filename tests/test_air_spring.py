@@ -66,7 +66,7 @@ def _half_car(params, road, rate, spring):
         PlantInputs(t, road, rate, zeros, zeros, zeros, zeros),
         timestep=DT,
         integrator="implicitfast",
-        actuators={"f": IdealActuator(), "r": IdealActuator()},
+        actuator=IdealActuator(channels=2),
         spring=spring,
     )
 

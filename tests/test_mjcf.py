@@ -77,7 +77,7 @@ def test_lumped_model_runs_10_s_without_warnings(params_name, model):
         plant_inputs(t, road, rate),
         timestep=DT,
         integrator="implicitfast",
-        actuators={k: IdealActuator() for k in keys},
+        actuator=IdealActuator(channels=len(keys)),
     )
     mujoco.mj_forward(plant.model, plant.data)
     assert np.abs(plant.data.qacc).max() < 1e-6  # static equilibrium at t = 0
@@ -106,7 +106,7 @@ def test_lumped_half_car_matches_linear_twin(road_kind, integrator, tolerance):
         plant_inputs(t, road, rate),
         timestep=DT,
         integrator=integrator,
-        actuators={"f": IdealActuator(), "r": IdealActuator()},
+        actuator=IdealActuator(channels=2),
     )
     y = run(plant, len(t))
     for name in ("heave_acc", "pitch_acc"):
@@ -169,7 +169,7 @@ def _multibody_plant(params, t, heights, test_mode="rig", **kwargs):
         plant_inputs(t, heights, np.zeros_like(heights)),
         timestep=DT,
         integrator="implicitfast",
-        actuators={c: IdealActuator() for c in mbm.CORNERS},
+        actuator=IdealActuator(channels=4),
         test_mode=test_mode,
         **kwargs,
     )

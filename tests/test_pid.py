@@ -23,7 +23,7 @@ def first_order_step(pid, n=3000, dt=1e-3, gain=2.0, time_constant=0.1, demand=1
     decay = math.exp(-dt / time_constant)
     x, history = 0.0, []
     for _ in range(n):
-        u = pid.update(demand - x, dt)
+        (u,) = pid.update([demand - x], dt)
         x = decay * x + (1.0 - decay) * gain * u
         history.append(x)
     return np.array(history)
@@ -47,17 +47,27 @@ def test_anti_windup_limits_overshoot_after_saturation():
 
 def test_output_saturation():
     pid = PID(PIDGains(kp=100.0), output_limit=10.0)
-    assert pid.update(1.0, 1e-3) == 10.0
-    assert pid.update(-1.0, 1e-3) == -10.0
+    assert pid.update([1.0], 1e-3) == [10.0]
+    assert pid.update([-1.0], 1e-3) == [-10.0]
 
 
 def test_derivative_filter_backward_euler():
     kd, n_filter, dt = 0.5, 100.0, 1e-3
     pid = PID(PIDGains(kp=0.0, kd=kd, derivative_filter=n_filter))
     tf = 1.0 / n_filter
-    outputs = [pid.update(1.0, dt) for _ in range(5)]
+    outputs = [pid.update([1.0], dt)[0] for _ in range(5)]
     expected = [kd / (tf + dt) * (tf / (tf + dt)) ** k for k in range(5)]
     np.testing.assert_allclose(outputs, expected, rtol=1e-12)
+
+
+def test_channels_are_independent_loops():
+    """A two-channel PID gives each channel what a one-channel PID gives it alone."""
+    gains, dt = PIDGains(kp=2.0, ki=20.0, kd=0.05, derivative_filter=200.0), 1e-3
+    pair = PID(gains, output_limit=0.6, channels=2)
+    single = [PID(gains, output_limit=0.6) for _ in range(2)]
+    errors = np.random.default_rng(0).normal(size=(200, 2)).tolist()
+    for e0, e1 in errors:
+        assert pair.update([e0, e1], dt) == single[0].update([e0], dt) + single[1].update([e1], dt)
 
 
 def test_default_gains_match_parameter_file():
@@ -97,9 +107,9 @@ def track(frequency, dt=1e-3, amplitude=1000.0):
     n = int(round(duration / dt))
     t_force, force, demand = np.empty(n), np.empty(n), np.empty(n)
     for k in range(n):
-        (valve,) = loop.step(k * dt, [actuator.force, 0.0], dt)
+        (valve,) = loop.step(k * dt, [actuator.forces[0], 0.0], dt)
         demand[k] = loop.monitor[1]
-        force[k] = actuator.step(dt, valve, 0.0)
+        (force[k],) = actuator.step(dt, [valve], [0.0])
         t_force[k] = (k + 1) * dt
     late = t_force > duration / 2
     basis = np.column_stack(
@@ -139,8 +149,8 @@ def _force_under_piston_motion(flow_feedforward, frequency=10.0, speed=0.1, dt=1
     force = np.empty(n)
     for k in range(n):
         vel = speed * math.sin(2 * math.pi * frequency * k * dt)
-        (valve,) = loop.step(k * dt, [actuator.force, vel], dt)
-        force[k] = actuator.step(dt, valve, vel)
+        (valve,) = loop.step(k * dt, [actuator.forces[0], vel], dt)
+        (force[k],) = actuator.step(dt, [valve], [vel])
     return np.sqrt(np.mean(force[n // 2 :] ** 2))
 
 

@@ -27,7 +27,8 @@ class LinearPlant:
         lumped: LumpedModel,
         inputs: PlantInputs,
         dt: float,
-        actuators: dict[str, object],
+        actuator,
+        actuated: tuple[str, ...],
         command_names: tuple[str, ...],
     ):
         self.lumped = lumped
@@ -35,8 +36,10 @@ class LinearPlant:
         self.dt = dt
         self.twin = discretize(state_space(lumped), dt)
         self.corners = lumped.corners
-        self.actuated = [c for c in (*lumped.corners, "seat") if c in actuators]
-        self.actuators = [actuators[c] for c in self.actuated]
+        if actuator.channels != len(actuated):
+            raise ValueError(f"{actuator.channels} actuator channels for {tuple(actuated)}")
+        self.actuated = tuple(actuated)
+        self.actuator = actuator
         self.command_names = command_names
         forces = [
             "act_force_seat" if c == "seat" else corner_signal("act_force", c)
@@ -69,8 +72,8 @@ class LinearPlant:
         self._x[:] = 0.0
         self._u[:] = 0.0
         self.step_index = 0
-        for act in self.actuators:
-            act.reset()
+        self.actuator.reset()
+        self._commands = [0.0] * len(self.command_names)
         self._load_inputs(0)
 
     def _load_inputs(self, k: int) -> None:
@@ -81,8 +84,7 @@ class LinearPlant:
             self._u[col] = series[k]
 
     def measure(self, out: np.ndarray) -> None:
-        for i, act in enumerate(self.actuators):
-            self._u[self._force_cols[i]] = act.output(self._commands[i])
+        self._u[self._force_cols] = self.actuator.output(self._commands)
         n = len(self.twin.outputs)
         np.dot(self.twin.c, self._x, out=out[:n])
         out[:n] += self.twin.d @ self._u
@@ -97,13 +99,12 @@ class LinearPlant:
     def advance(self, n_steps: int) -> None:
         ad, bd, dt = self.twin.ad, self.twin.bd, self.dt
         last = len(self.inputs.time) - 1
+        act = self.actuator
         for _ in range(n_steps):
-            if self.actuators:
-                for i, act in enumerate(self.actuators):
-                    self._u[self._force_cols[i]] = act.output(self._commands[i])
+            if not act.inert:
+                self._u[self._force_cols] = act.output(self._commands)
                 rel_vel = (self._vel_c @ self._x + self._vel_d @ self._u).tolist()
-                for i, act in enumerate(self.actuators):
-                    act.step(dt, self._commands[i], rel_vel[i])
+                act.step(dt, self._commands, rel_vel)
             self._x = ad @ self._x + bd @ self._u
             self.step_index += 1
             self._load_inputs(min(self.step_index, last))

@@ -29,7 +29,6 @@ shows in the next measurements, which the master checks.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from typing import Any
 
 import mujoco
@@ -58,7 +57,8 @@ _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 class MujocoPlant:
     """Common stepping, command hold and divergence checks; subclasses map inputs/outputs.
 
-    ``actuators`` are the actuator objects in ``data.ctrl`` order (one per ``command_names``).
+    ``actuator`` is the bank of suspension actuators (``cosim.actuators``), one channel per
+    ``command_names`` entry, in ``data.ctrl`` order (the model's first actuators).
     """
 
     measurement_names: tuple[str, ...]
@@ -73,7 +73,7 @@ class MujocoPlant:
         xml: str,
         model: mujoco.MjModel,
         inputs: PlantInputs,
-        actuators: list[Any],
+        actuator: Any,
         integrator: str,
     ):
         self.xml = xml
@@ -85,11 +85,10 @@ class MujocoPlant:
         self.closure_violation_max_m = 0.0
         self.warning_count = 0
         self._integrate = INTEGRATE[integrator]
-        n = len(actuators)
-        self._actuators = actuators
-        self._actuator_steps = [act.step for act in actuators]
-        self._live = not all(act.inert for act in actuators)
-        self._feedthrough = any(act.feedthrough for act in actuators)
+        n = actuator.channels
+        self.actuator = actuator
+        self._live = not actuator.inert
+        self._feedthrough = actuator.feedthrough
         self._step_first = (
             self.measures_forward_pass and integrator != "rk4" and not self._feedthrough
         )
@@ -109,10 +108,9 @@ class MujocoPlant:
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)
         self._set_state_static()
-        for act in self._actuators:
-            act.reset()
-        self._commands = [0.0] * len(self._actuators)
-        self._forces = [act.output(0.0) for act in self._actuators]
+        self.actuator.reset()
+        self._commands = [0.0] * self.actuator.channels
+        self._forces = self.actuator.output(self._commands)
         self._changed = False
         self.step_index = 0
         self.closure_violation_max_m = 0.0
@@ -123,7 +121,7 @@ class MujocoPlant:
     def apply(self, commands: list[float]) -> None:
         self._commands = commands
         if self._feedthrough:
-            forces = [act.output(c) for act, c in zip(self._actuators, commands, strict=True)]
+            forces = self.actuator.output(commands)
             self._changed = forces != self._forces
             self._forces = forces
 
@@ -151,16 +149,10 @@ class MujocoPlant:
         self._n_poses, self._pose_capacity = 0, n_samples
 
     def _step_actuators(self, rel_vel: list[float]) -> None:
-        """Each actuator's update over the physics step just taken, with its held command and
-        the strut extension rate ``rel_vel`` at the step's start; the returned forces act over
-        the next step (for an ideal actuator: its held command)."""
-        dt = self.dt
-        self._forces = [
-            step(dt, command, vel)
-            for step, command, vel in zip(
-                self._actuator_steps, self._commands, rel_vel, strict=True
-            )
-        ]
+        """The actuators' update over the physics step just taken, with the held commands and
+        the strut extension rates ``rel_vel`` at the step's start; the returned forces act over
+        the next step (for an ideal actuator: its held commands)."""
+        self._forces = self.actuator.step(self.dt, self._commands, rel_vel)
 
     def advance(self, n_steps: int) -> None:
         m, d, opt, live = self.model, self.data, self._opt, self._live
@@ -241,7 +233,7 @@ class LumpedMujocoPlant(MujocoPlant):
         *,
         timestep: float,
         integrator: str,
-        actuators: Mapping[str, Any],
+        actuator: Any,
         spring: str = "linear",
     ):
         if spring not in ("linear", "air"):
@@ -259,12 +251,9 @@ class LumpedMujocoPlant(MujocoPlant):
         )
         lm = spec.lumped
         keys = [c for c in lm.corners] + ["seat"] * ("act_seat" in spec.actuators)
+        _check_channels(actuator, keys)
         super().__init__(
-            spec.xml,
-            mujoco.MjModel.from_xml_string(spec.xml),
-            inputs,
-            [actuators[k] for k in keys],
-            integrator,
+            spec.xml, mujoco.MjModel.from_xml_string(spec.xml), inputs, actuator, integrator
         )
         self.spec = spec
         self.static_tire_load = dict(lm.static_tire_load)
@@ -410,7 +399,7 @@ class MultibodyPlant(MujocoPlant):
         *,
         timestep: float,
         integrator: str,
-        actuators: Mapping[str, Any],
+        actuator: Any,
         test_mode: str,
         road,
         speed_profile,
@@ -423,7 +412,8 @@ class MultibodyPlant(MujocoPlant):
             params, timestep=timestep, integrator=integrator, test_mode=test_mode
         )
         model = mujoco.MjModel.from_xml_string(spec.xml)
-        super().__init__(spec.xml, model, inputs, [actuators[c] for c in mb.CORNERS], integrator)
+        _check_channels(actuator, mb.CORNERS)
+        super().__init__(spec.xml, model, inputs, actuator, integrator)
         self.spec, self.test_mode = spec, test_mode
         self.command_names = tuple(f"act_demand_{c}" for c in mb.CORNERS)
         names = [
@@ -488,6 +478,9 @@ class MultibodyPlant(MujocoPlant):
         if not np.array_equal(rows, np.arange(rows[0], rows[-1] + 1)):
             raise ValueError("the loop-closure constraint rows are not contiguous")
         self._closure_rows = slice(int(rows[0]), int(rows[-1]) + 1)
+        # the first contact row: fixed without joint or tendon limits and friction loss
+        fixed = not (m.jnt_limited.any() or m.tendon_limited.any() or d.nf)
+        self._contact_row = d.ne if fixed else None
         self.static_tire_load = {
             c: float(d.sensordata[self._sensor(f"tire_force_{c}")]) for c in mb.CORNERS
         }
@@ -684,14 +677,20 @@ class MultibodyPlant(MujocoPlant):
     def _constraint_errors(self) -> tuple[float, float]:
         """From ``efc_pos``: the closure rows (``_closure_rows``, fixed) and the contact rows,
         which MuJoCo puts after the equality, friction and limit rows (each pyramid edge of a
-        contact has the contact's distance)."""
+        contact has the contact's distance; ``_contact_row`` is their start where it is
+        fixed)."""
         d = self.data
-        efc = d.efc_pos[: d.nefc].tolist()
+        efc = d.efc_pos.tolist()
         closure = efc[self._closure_rows]
         violation = max(max(closure), -min(closure))
-        first_contact = d.ne + d.nf + d.nl
+        first_contact = self._contact_row or d.ne + d.nf + d.nl
         penetration = -min(efc[first_contact:]) if len(efc) > first_contact else 0.0
         return violation, penetration
+
+
+def _check_channels(actuator: Any, keys) -> None:
+    if actuator.channels != len(keys):
+        raise ValueError(f"{actuator.channels} actuator channels for the corners {tuple(keys)}")
 
 
 def build_mujoco_plant(
@@ -701,7 +700,7 @@ def build_mujoco_plant(
     *,
     timestep: float,
     integrator: str,
-    actuators: Mapping[str, Any],
+    actuator: Any,
     command_names: tuple[str, ...] | None = None,
     test_mode: str = "rig",
     road=None,
@@ -710,8 +709,8 @@ def build_mujoco_plant(
 ) -> MujocoPlant:
     """A MuJoCo plant of ``model`` ("quarter", "half", "full", "full-seat" or "multibody").
 
-    ``actuators`` maps each corner (and "seat" for full-seat) to an actuator object with
-    ``reset()``, ``step(dt, command, rel_vel) -> force`` and ``force``. ``test_mode``, ``road``
+    ``actuator``: a bank (``cosim.actuators``) with one channel per corner (and "seat" for
+    full-seat), in the model's corner order. ``test_mode``, ``road``
     and ``speed_profile`` apply to the multibody car ("rig": four-post rig driven by
     ``inputs.road``; "road": the car drives ``road`` at ``speed_profile``). ``command_names``
     renames the commands (one per actuator, same order), e.g. ``valve_<c>`` for hydraulic ones.
@@ -727,7 +726,7 @@ def build_mujoco_plant(
             inputs,
             timestep=timestep,
             integrator=integrator,
-            actuators=actuators,
+            actuator=actuator,
             test_mode=test_mode,
             road=road,
             speed_profile=speed_profile,
@@ -739,7 +738,7 @@ def build_mujoco_plant(
             inputs,
             timestep=timestep,
             integrator=integrator,
-            actuators=actuators,
+            actuator=actuator,
             spring=spring,
         )
     if command_names is not None:
