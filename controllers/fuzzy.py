@@ -446,7 +446,7 @@ class TwoLoopFuzzy:
         self.monitor[1] = pitch_moment
         front = (self.b * heave_force - pitch_moment) * self._per_corner
         rear = (self.a * heave_force + pitch_moment) * self._per_corner
-        return [front if is_front else rear for is_front in self._is_front]
+        return list(map((rear, front).__getitem__, self._is_front))
 
 
 #: Ref C's printed scaling gains (GE, GC, GU); see ``QuarterFuzzy``

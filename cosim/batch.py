@@ -59,9 +59,8 @@ def _run_group(
                 for k in range(k0, min(k0 + block, n_exchanges + 1)):
                     car.exchange(k)
             except SimulationDiverged as exc:
-                rec = car.record
-                rec.status, rec.cause, rec.stop_time = "diverged", exc.cause, exc.time
-                rec.loop_wall_time_s = time.perf_counter() - start
+                car.record.diverged(exc, car.interval)
+                car.record.loop_wall_time_s = time.perf_counter() - start
         active = [car for car in active if car.record.status == "ok"]
     for car in active:
         car.record.loop_wall_time_s = time.perf_counter() - start
@@ -227,7 +226,7 @@ class _Lockstep:
 
     def _stop(self, i: int, exc: SimulationDiverged) -> None:
         rec = self.masters[i].record
-        rec.status, rec.cause, rec.stop_time = "diverged", exc.cause, exc.time
+        rec.diverged(exc, self.masters[i].interval)
         rec.loop_wall_time_s = time.perf_counter() - self._start
 
     def _update(self, ids: list[int]) -> None:
@@ -258,7 +257,7 @@ class _Lockstep:
         self.batch.get_data(i, plant.data)
         plant.step_index = self._steps_done
         plant.closure_violation_max_m = self._closure_max[i]
-        plant._check()
+        plant._check(flush=True)
         self._closure_max[i] = plant.closure_violation_max_m
 
     def run(self, start: float) -> None:

@@ -9,6 +9,7 @@ controller it drives.
 
 from __future__ import annotations
 
+import math
 import signal
 import threading
 import time
@@ -39,6 +40,12 @@ class Record:
     stop_time: float | None = None
     loop_wall_time_s: float = 0.0
     extra: dict = field(default_factory=dict)
+
+    def diverged(self, exc: SimulationDiverged, interval: float) -> None:
+        """Mark the run diverged at ``exc.time``, keeping only the exchanges before it (a check
+        over a block of samples finds a divergence after it happened)."""
+        self.status, self.cause, self.stop_time = "diverged", exc.cause, exc.time
+        self.n = min(self.n, math.ceil(exc.time / interval - 1e-9))
 
     def columns(self) -> dict[str, np.ndarray]:
         """Every recorded signal by name, trimmed to the samples reached."""
@@ -87,10 +94,12 @@ def interruptible(raise_as=None, once: bool = False):
 
 
 #: displacements whose deviation from static equilibrium cannot exceed 1 m (1 rad for pitch and
-#: roll) in a run that has not diverged; every other signal need only be finite
+#: roll) in a run that has not diverged; every other signal need only be finite (below 1e150)
 _DISPLACEMENTS = ("heave", "pitch", "roll", "seat", "wheel", "susp_travel")
 _CORNER_SUFFIXES = ("f", "r", "fl", "fr", "rl", "rr")
-_FINITE = float(np.finfo(float).max)
+_FINITE = 1e150
+#: exchanges whose measurements the master checks against their bounds at once
+BOUNDS_BLOCK = 16
 
 
 def physical_bounds(names: tuple[str, ...]) -> np.ndarray:
@@ -126,9 +135,13 @@ class Master:
     """One co-simulation's master-loop state; ``exchange(k)`` is one communication step.
 
     Exchange k (time ``k * interval``): the plant's measurements into ``record`` row k, the
-    bounds check, the controller on the declared measurements of row ``k - delay_intervals``
+    finiteness check, the controller on the declared measurements of row ``k - delay_intervals``
     plus sensor noise, the commands and monitor into row k; then (k < n_exchanges) the commands
-    are held while the plant advances one interval.
+    are held while the plant advances one interval. Every ``BOUNDS_BLOCK`` exchanges, and at the
+    last, the rows since the previous check are checked against ``physical_bounds`` at once; a
+    row out of bounds ends the run at its time. Each row's sum is checked at once: it is finite
+    only if every value is (values under the bounds of 1e150 cannot overflow it), so the
+    controller never sees a non-finite value.
     """
 
     def __init__(
@@ -171,25 +184,34 @@ class Master:
         self._scatter = self.cmd_idx.tolist() != list(range(n_commands))
         self._zero_commands = [0.0] * n_commands
         self.bounds = physical_bounds(plant.measurement_names)
-        self._magnitude = np.zeros(len(self.bounds))
-        self._within = np.zeros(len(self.bounds), dtype=bool)
-        self._n_measurements = len(self.bounds)
         self._has_monitor = bool(controller.monitor_names)
+        self._checked = 0  # rows below this one are within bounds
         self.k = 0
 
     def reset(self) -> None:
         self.plant.reset()
         self.controller.reset()
+        self._checked = 0
+
+    def _check_bounds(self, k: int) -> None:
+        """Rows ``_checked`` to ``k`` against ``bounds``; the first row out raises."""
+        rows = self.record.measurements[self._checked : k + 1]
+        within = np.less_equal(np.abs(rows), self.bounds).all(axis=1)
+        if not within.all():  # NaN and Inf fail the comparison too
+            j = self._checked + int(np.argmin(within))
+            cause = _out_of_bounds(
+                self.record.measurements[j], self.bounds, self.plant.measurement_names
+            )
+            raise SimulationDiverged(j * self.interval, cause)
+        self._checked = k + 1
 
     def exchange(self, k: int) -> None:
         self.k = k
         rec, plant = self.record, self.plant
         row = rec.measurements[k]
         plant.measure(row)
-        np.less_equal(np.abs(row, out=self._magnitude), self.bounds, out=self._within)
-        if np.count_nonzero(self._within) < self._n_measurements:  # NaN, Inf fail it too
-            cause = _out_of_bounds(row, self.bounds, plant.measurement_names)
-            raise SimulationDiverged(k * self.interval, cause)
+        if not math.isfinite(sum(row.tolist())) or k - self._checked >= BOUNDS_BLOCK - 1:
+            self._check_bounds(k)
         if self.delay:
             row = rec.measurements[k - self.delay if k > self.delay else 0]
         seen = row[self.meas_idx]
@@ -208,6 +230,8 @@ class Master:
         if k < self.n_exchanges:
             plant.apply(commands)
             plant.advance(self.n_sub)
+        else:
+            self._check_bounds(k)
 
 
 def drive(master: Master, progress=None) -> Record:
@@ -223,7 +247,7 @@ def drive(master: Master, progress=None) -> Record:
                 if progress is not None and k % 256 == 0:
                     progress(k / n_exchanges)
     except SimulationDiverged as exc:
-        rec.status, rec.cause, rec.stop_time = "diverged", exc.cause, exc.time
+        rec.diverged(exc, master.interval)
     except Interrupted as exc:
         rec.status, rec.cause, rec.stop_time = "interrupted", str(exc), k * master.interval
         rec.extra["signal"] = exc.signum

@@ -20,10 +20,14 @@ accelerometer sampled just before the new command). Two ways, same numbers:
   integrates, after recomputing the acceleration stage if a new command changed ``data.ctrl``
   (an ideal actuator).
 
-Divergence (checked after each ``advance``): a new MuJoCo warning (among them ``mj_step``'s
-bad-qpos/qvel/qacc checks), a loop-closure violation above ``CLOSURE_LIMIT_M`` or a tire
-penetration above ``PENETRATION_LIMIT_M`` raise ``SimulationDiverged``; a non-finite state also
-shows in the next measurements, which the master checks.
+Divergence: after each ``advance`` a new MuJoCo warning (among them ``mj_step``'s
+bad-qpos/qvel/qacc checks) raises ``SimulationDiverged``. The loop-closure residuals are sampled
+every ``CLOSURE_SAMPLE_S`` (at the end of an ``advance``: the last step's) and checked in blocks
+of ``CHECK_BLOCK`` samples (one vectorised reduction instead of one per exchange): a residual
+above ``CLOSURE_LIMIT_M`` raises with the time of its sample, a tire penetration above
+``PENETRATION_LIMIT_M`` (checked at each block's end) with the time of the check. The residuals
+vary at the body and wheel frequencies (below 20 Hz), so the 500 Hz samples catch their maximum
+within 1 %. A non-finite state also shows in the next measurements, which the master checks.
 """
 
 from __future__ import annotations
@@ -44,6 +48,8 @@ from cosim.plants.base import PlantInputs
 from cosim.twin import GRAVITY
 
 CLOSURE_LIMIT_M = 5e-3
+CLOSURE_SAMPLE_S = 2e-3  # loop-closure residuals sampled this often (s of simulated time) ...
+CHECK_BLOCK = 8  # ... and checked this many samples at a time
 PENETRATION_LIMIT_M = 0.12
 INTEGRATE = {
     "euler": mujoco.mj_Euler,
@@ -82,7 +88,12 @@ class MujocoPlant:
         self.inputs = inputs
         self.dt = float(model.opt.timestep)
         self.step_index = 0
-        self.closure_violation_max_m = 0.0
+        self._closure_max = 0.0
+        self._closure_block = np.zeros((CHECK_BLOCK, 0))  # the multibody car sets its width
+        self._block_steps = [0] * CHECK_BLOCK
+        self._block_fill = 0
+        self._sample_steps = max(1, round(CLOSURE_SAMPLE_S / self.dt))
+        self._next_sample = 0
         self.warning_count = 0
         self._integrate = INTEGRATE[integrator]
         n = actuator.channels
@@ -113,7 +124,9 @@ class MujocoPlant:
         self._forces = self.actuator.output(self._commands)
         self._changed = False
         self.step_index = 0
-        self.closure_violation_max_m = 0.0
+        self._closure_max = 0.0
+        self._block_fill = 0
+        self._next_sample = 0
         self.warning_count = 0
         self._fresh = False
         self._n_poses = 0
@@ -155,7 +168,9 @@ class MujocoPlant:
         self._forces = self.actuator.step(self.dt, self._commands, rel_vel)
 
     def advance(self, n_steps: int) -> None:
-        m, d, opt, live = self.model, self.data, self._opt, self._live
+        m, d, opt, dt = self.model, self.data, self._opt, self.dt
+        set_inputs, ctrl, velocity = self._set_inputs, self._ctrl, self._velocity
+        actuate = self.actuator.step if self._live else None  # as _step_actuators
         opt.disableflags |= _NO_SENSORS  # sensors are read only by measure
         try:
             for _ in range(n_steps):
@@ -163,21 +178,25 @@ class MujocoPlant:
                     self._fresh = False
                     if not self._step_first:  # measure did not integrate
                         if self._changed:
-                            self._ctrl[:] = self._forces
+                            ctrl[:] = self._forces
                             mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 1)
                             self._changed = False
                         self._integrate(m, d)
                 else:
-                    self._set_inputs(self.step_index)
-                    if live:
-                        self._ctrl[:] = self._forces
+                    set_inputs(self.step_index)
+                    if actuate:
+                        ctrl[:] = self._forces
                     mujoco.mj_step(m, d)
-                if live:
-                    self._step_actuators(self._velocity.tolist())
+                if actuate:
+                    self._forces = actuate(dt, self._commands, velocity.tolist())
                 self.step_index += 1
         finally:
             opt.disableflags &= ~_NO_SENSORS
-        self._check()
+        if sum(self._warning_numbers.tolist()) > self.warning_count:
+            self._check()  # raises
+        if self.step_index >= self._next_sample or self.step_index >= self._n_steps - 1:
+            self._next_sample = self.step_index + self._sample_steps
+            self._sample_constraints(False)
 
     # -- hooks ----------------------------------------------------------------------------
     def _set_state_static(self) -> None:
@@ -189,28 +208,33 @@ class MujocoPlant:
     def _measure(self, out: np.ndarray) -> None:
         raise NotImplementedError
 
-    def _constraint_errors(self) -> tuple[float, float]:
-        """Largest loop-closure violation and tire penetration (m) of the last step."""
-        return 0.0, 0.0
+    @property
+    def closure_violation_max_m(self) -> float:
+        """Largest loop-closure residual (m) sampled so far (every ``CLOSURE_SAMPLE_S``)."""
+        pending = self._closure_block[: self._block_fill]
+        return max(self._closure_max, float(np.abs(pending).max(initial=0.0)))
+
+    @closure_violation_max_m.setter
+    def closure_violation_max_m(self, value: float) -> None:
+        self._closure_max = value
+
+    def _sample_constraints(self, flush: bool) -> None:
+        """Keep the last step's constraint residuals; check them when ``flush`` (the lumped
+        models have none)."""
 
     # -- divergence -----------------------------------------------------------------------
-    def _check(self) -> None:
+    def _check(self, flush: bool = False) -> None:
         """Non-finite states surface as MuJoCo's bad-qpos/qvel/qacc warnings (``mj_step``
-        checks them) or as non-finite measurements (the master's bounds check)."""
-        time = self.step_index * self.dt
+        checks them) or as non-finite measurements (the master's bounds check); constraint
+        residuals are sampled here and checked in blocks (``_sample_constraints``)."""
         numbers = self._warning_numbers.tolist()
         warnings = sum(numbers)
         if warnings > self.warning_count:
             names = [mujoco.mjtWarning(i).name for i, n in enumerate(numbers) if n]
             self.warning_count = warnings
+            time = self.step_index * self.dt
             raise SimulationDiverged(time, f"MuJoCo warning {', '.join(names)}")
-        violation, penetration = self._constraint_errors()
-        if violation > self.closure_violation_max_m:
-            self.closure_violation_max_m = violation
-        if violation > CLOSURE_LIMIT_M:
-            raise SimulationDiverged(time, f"loop-closure violation {violation * 1e3:.2f} mm")
-        if penetration > PENETRATION_LIMIT_M:
-            raise SimulationDiverged(time, f"tire penetration {penetration * 1e3:.1f} mm")
+        self._sample_constraints(flush)
 
 
 class LumpedMujocoPlant(MujocoPlant):
@@ -478,6 +502,7 @@ class MultibodyPlant(MujocoPlant):
         if not np.array_equal(rows, np.arange(rows[0], rows[-1] + 1)):
             raise ValueError("the loop-closure constraint rows are not contiguous")
         self._closure_rows = slice(int(rows[0]), int(rows[-1]) + 1)
+        self._closure_block = np.zeros((CHECK_BLOCK, len(rows)))
         # the first contact row: fixed without joint or tendon limits and friction loss
         fixed = not (m.jnt_limited.any() or m.tendon_limited.any() or d.nf)
         self._contact_row = d.ne if fixed else None
@@ -674,18 +699,43 @@ class MultibodyPlant(MujocoPlant):
             quats[i][2] = np.sin(half_angle)
 
     # -- divergence -----------------------------------------------------------------------
-    def _constraint_errors(self) -> tuple[float, float]:
-        """From ``efc_pos``: the closure rows (``_closure_rows``, fixed) and the contact rows,
+    def _sample_constraints(self, flush: bool) -> None:
+        """Copy the last step's closure residuals (``efc_pos`` rows ``_closure_rows``) into a
+        block of ``CHECK_BLOCK`` samples; once the block is full, at the last physics step or
+        when ``flush``, check the block (its largest residual against ``CLOSURE_LIMIT_M``,
+        reported at the time of the first sample over it) and the tire penetration now."""
+        j = self._block_fill
+        self._closure_block[j] = self.data.efc_pos[self._closure_rows]
+        self._block_steps[j] = self.step_index
+        j += 1
+        if not (flush or j == CHECK_BLOCK or self.step_index >= self._n_steps - 1):
+            self._block_fill = j
+            return
+        self._block_fill = 0
+        worst = np.abs(self._closure_block[:j]).max(axis=1)
+        self._closure_max = max(self._closure_max, float(worst.max()))
+        over = np.flatnonzero(worst > CLOSURE_LIMIT_M)
+        if len(over):
+            i = int(over[0])
+            raise SimulationDiverged(
+                self._block_steps[i] * self.dt,
+                f"loop-closure violation {worst[i] * 1e3:.2f} mm",
+            )
+        penetration = self._penetration()
+        if penetration > PENETRATION_LIMIT_M:
+            raise SimulationDiverged(
+                self.step_index * self.dt, f"tire penetration {penetration * 1e3:.1f} mm"
+            )
+
+    def _penetration(self) -> float:
+        """Deepest tire penetration (m) of the last step, from the contact rows of ``efc_pos``,
         which MuJoCo puts after the equality, friction and limit rows (each pyramid edge of a
         contact has the contact's distance; ``_contact_row`` is their start where it is
         fixed)."""
         d = self.data
-        efc = d.efc_pos.tolist()
-        closure = efc[self._closure_rows]
-        violation = max(max(closure), -min(closure))
         first_contact = self._contact_row or d.ne + d.nf + d.nl
-        penetration = -min(efc[first_contact:]) if len(efc) > first_contact else 0.0
-        return violation, penetration
+        contacts = d.efc_pos[first_contact:]
+        return -float(contacts.min()) if len(contacts) else 0.0
 
 
 def _check_channels(actuator: Any, keys) -> None:
