@@ -261,7 +261,7 @@ class CompiledMamdani:
             float(e_nodes[-1]),
             float(ec_nodes[0]),
             float(ec_nodes[-1]),
-            array.array("d", surface.tobytes()),  # contiguous: neighbours share cache lines
+            array.array("f", surface.astype(np.float32).tobytes()),  # compact, contiguous
         )
 
     def evaluate(self, e: float, ec: float) -> float:

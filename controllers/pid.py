@@ -73,6 +73,7 @@ class PID:
             ti = gains.kp / gains.ki
             tracking = math.sqrt(ti * gains.kd / gains.kp) if gains.kd > 0.0 else ti
         self._tracking_gain = 1.0 / tracking if (anti_windup and tracking) else 0.0
+        self._dt = -1.0
         self.reset()
 
     def reset(self) -> None:
@@ -86,13 +87,16 @@ class PID:
         """Outputs for ``errors`` (one per channel) over the next ``dt`` (s); ``feedforward``
         (one per channel) is added before the saturation, so the anti-windup sees the output
         actually applied."""
-        tf, kp, ki, kd = self._filter_time, self.kp, self.ki, self.kd
-        tracking, limit = self._tracking_gain, self.output_limit
+        if dt != self._dt:  # D[k] = keep*D[k-1] + gain*(e[k] - e[k-1]), as in the docstring
+            tf = self._filter_time
+            self._dt = dt
+            self._keep, self._gain = tf / (tf + dt), self.kd / (tf + dt)
+        keep, gain, kp, ki, tracking = self._keep, self._gain, self.kp, self.ki, self._tracking_gain
+        limit = self.output_limit
         integral, derivative, previous = self.integral, self.derivative, self._previous_error
-        blend = 1.0 / (tf + dt)
         outputs = []
         for i, error in enumerate(errors):
-            rate = (tf * derivative[i] + kd * (error - previous[i])) * blend
+            rate = keep * derivative[i] + gain * (error - previous[i])
             derivative[i] = rate
             previous[i] = error
             raw = kp * error + integral[i] + rate

@@ -164,13 +164,16 @@ class Master:
         )
         self.cmd_idx = bind(controller.commands, plant.command_names, "commands", owner)
         n = self.n_exchanges + 1
+        n_commands = len(plant.command_names)
+        # commands and monitor side by side, written as one row per exchange
+        self._outputs = np.zeros((n, n_commands + len(controller.monitor_names)))
         self.record = Record(
             time=np.arange(n) * interval,
             measurements=np.full((n, len(plant.measurement_names)), np.nan),
             measurement_names=plant.measurement_names,
-            commands=np.zeros((n, len(plant.command_names))),
+            commands=self._outputs[:, :n_commands],
             command_names=plant.command_names,
-            monitor=np.zeros((n, len(controller.monitor_names))),
+            monitor=self._outputs[:, n_commands:],
             monitor_names=controller.monitor_names,
         )
         self.noise = None
@@ -180,11 +183,12 @@ class Master:
                 if self.noise is None:
                     self.noise = np.zeros((n, len(self.meas_idx)))
                 self.noise[:, j] = np.random.default_rng([seed, j]).normal(0.0, std, n)
-        n_commands = len(plant.command_names)
         self._scatter = self.cmd_idx.tolist() != list(range(n_commands))
         self._zero_commands = [0.0] * n_commands
         self.bounds = physical_bounds(plant.measurement_names)
         self._has_monitor = bool(controller.monitor_names)
+        if not isinstance(controller.monitor, list):
+            raise TypeError(f"{owner}.monitor must be a list of floats")
         self._checked = 0  # rows below this one are within bounds
         self.k = 0
 
@@ -223,9 +227,7 @@ class Master:
             for i, command in zip(self.cmd_idx.tolist(), commands, strict=True):
                 scattered[i] = command
             commands = scattered
-        rec.commands[k] = commands
-        if self._has_monitor:
-            rec.monitor[k] = self.controller.monitor
+        self._outputs[k] = commands + self.controller.monitor if self._has_monitor else commands
         rec.n = k + 1
         if k < self.n_exchanges:
             plant.apply(commands)

@@ -49,7 +49,7 @@ from cosim.twin import GRAVITY
 
 CLOSURE_LIMIT_M = 5e-3
 CLOSURE_SAMPLE_S = 2e-3  # loop-closure residuals sampled this often (s of simulated time) ...
-CHECK_BLOCK = 8  # ... and checked this many samples at a time
+CHECK_BLOCK = 16  # ... and checked this many samples at a time
 PENETRATION_LIMIT_M = 0.12
 INTEGRATE = {
     "euler": mujoco.mj_Euler,
@@ -712,11 +712,12 @@ class MultibodyPlant(MujocoPlant):
             self._block_fill = j
             return
         self._block_fill = 0
-        worst = np.abs(self._closure_block[:j]).max(axis=1)
-        self._closure_max = max(self._closure_max, float(worst.max()))
-        over = np.flatnonzero(worst > CLOSURE_LIMIT_M)
-        if len(over):
-            i = int(over[0])
+        block = np.abs(self._closure_block[:j])
+        largest = float(block.max())
+        self._closure_max = max(self._closure_max, largest)
+        if not largest <= CLOSURE_LIMIT_M:  # NaN too
+            worst = block.max(axis=1)
+            i = int(np.argmax(~(worst <= CLOSURE_LIMIT_M)))
             raise SimulationDiverged(
                 self._block_steps[i] * self.dt,
                 f"loop-closure violation {worst[i] * 1e3:.2f} mm",
@@ -734,8 +735,8 @@ class MultibodyPlant(MujocoPlant):
         fixed)."""
         d = self.data
         first_contact = self._contact_row or d.ne + d.nf + d.nl
-        contacts = d.efc_pos[first_contact:]
-        return -float(contacts.min()) if len(contacts) else 0.0
+        distances = d.efc_pos[first_contact:].tolist()
+        return -min(distances) if distances else 0.0
 
 
 def _check_channels(actuator: Any, keys) -> None:
