@@ -39,7 +39,7 @@ from mujoco import batch as mj_batch
 
 from cosim import run, scenario
 from cosim.errors import SimulationDiverged
-from cosim.loop import Interrupted, Master, Record, interruptible
+from cosim.loop import Interrupted, Master, Record, interruptible, paused_gc
 from cosim.plants.mujoco import CLOSURE_LIMIT_M, MultibodyPlant
 
 #: exchanges between a lockstep batch's tire-penetration checks
@@ -320,8 +320,11 @@ def run_batch(
         lockstep = _Lockstep.suits(sims)
     elif lockstep and not _Lockstep.suits(sims):
         raise ValueError("lockstep needs multibody rig cars without actuator feedthrough")
-    if lockstep:
-        return _run_lockstep(sims, threads)
+    with paused_gc():
+        return _run_lockstep(sims, threads) if lockstep else _run_threaded(sims, threads, block)
+
+
+def _run_threaded(sims: list[run.Simulation], threads: int, block: int) -> list[Record]:
     cars = [run.master(sim) for sim in sims]
     for car in cars:
         car.reset()

@@ -9,6 +9,7 @@ controller it drives.
 
 from __future__ import annotations
 
+import gc
 import math
 import signal
 import threading
@@ -91,6 +92,20 @@ def interruptible(raise_as=None, once: bool = False):
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+@contextmanager
+def paused_gc():
+    """Pause Python's cyclic garbage collector while inside. An exchange makes a dozen short
+    lists, so generation-0 passes ran every few dozen exchanges (about 1 us per exchange); the
+    loop makes no reference cycles, and reference counting frees everything it allocates."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 #: displacements whose deviation from static equilibrium cannot exceed 1 m (1 rad for pitch and
@@ -243,7 +258,7 @@ def drive(master: Master, progress=None) -> Record:
     start = time.perf_counter()
     k = 0
     try:
-        with interruptible():
+        with interruptible(), paused_gc():
             for k in range(n_exchanges + 1):
                 master.exchange(k)
                 if progress is not None and k % 256 == 0:
