@@ -171,7 +171,8 @@ class MujocoPlant:
         m, d, opt, dt = self.model, self.data, self._opt, self.dt
         set_inputs, ctrl, velocity = self._set_inputs, self._ctrl, self._velocity
         actuate = self.actuator.step if self._live else None  # as _step_actuators
-        opt.disableflags |= _NO_SENSORS  # sensors are read only by measure
+        flags = opt.disableflags
+        opt.disableflags = flags | _NO_SENSORS  # sensors are read only by measure
         try:
             for _ in range(n_steps):
                 if self._fresh:  # measure's forward pass is this step's
@@ -191,7 +192,7 @@ class MujocoPlant:
                     self._forces = actuate(dt, self._commands, velocity.tolist())
                 self.step_index += 1
         finally:
-            opt.disableflags &= ~_NO_SENSORS
+            opt.disableflags = flags
         if sum(self._warning_numbers.tolist()) > self.warning_count:
             self._check()  # raises
         if self.step_index >= self._next_sample or self.step_index >= self._n_steps - 1:
