@@ -10,8 +10,9 @@
   and two threads; sweep parallel efficiency on the local cluster;
 - the linear twin: 10 s at 1 kHz of the 8-state half car (open-loop modal recursion).
 
-Per-step timings are the best of ``REPEATS`` runs, the two sides of a ratio alternated, so that
-a burst of background load inflates neither side alone. ``cosim bench [--out FILE]`` prints a
+Per-step timings are the best of ``COSIM_REPEATS`` (co-simulation vs bare) or ``REPEATS`` runs,
+the two sides of a ratio alternated, so that a burst of background load inflates neither side
+alone. ``cosim bench [--out FILE]`` prints a
 table and writes ``bench.json``. Nothing here asserts a time.
 """
 
@@ -32,6 +33,7 @@ from cosim import run, scenario
 from cosim.batch import bench_batch
 
 REPEATS = 3
+COSIM_REPEATS = 5  # the per-step ratios: short runs, so more of them
 
 #: (label, built-in scenario, overrides) of the co-simulation cases
 COSIM_CASES = (
@@ -68,7 +70,7 @@ def cosim_vs_bare(seconds: float) -> list[dict]:
         sim = _build(name, overrides, seconds)
         n_steps = len(sim.inputs.time) - 1
         bare = cosim = math.inf
-        for _ in range(REPEATS):
+        for _ in range(COSIM_REPEATS):
             bare = min(bare, _bare_step_us(sim, n_steps))
             cosim = min(cosim, _cosim_step_us(sim))
         rows.append(

@@ -154,9 +154,9 @@ class Master:
     plus sensor noise, the commands and monitor into row k; then (k < n_exchanges) the commands
     are held while the plant advances one interval. Every ``BOUNDS_BLOCK`` exchanges, and at the
     last, the rows since the previous check are checked against ``physical_bounds`` at once; a
-    row out of bounds ends the run at its time. Each row's sum is checked at once: it is finite
-    only if every value is (values under the bounds of 1e150 cannot overflow it), so the
-    controller never sees a non-finite value.
+    row out of bounds ends the run at its time. The sum of the values the controller is given is
+    checked at every exchange (finite only if every value is: values under the bounds of 1e150
+    cannot overflow it), so the controller never sees a non-finite value.
     """
 
     def __init__(
@@ -229,14 +229,15 @@ class Master:
         rec, plant = self.record, self.plant
         row = rec.measurements[k]
         plant.measure(row)
-        if not math.isfinite(sum(row.tolist())) or k - self._checked >= BOUNDS_BLOCK - 1:
-            self._check_bounds(k)
         if self.delay:
             row = rec.measurements[k - self.delay if k > self.delay else 0]
         seen = row[self.meas_idx]
         if self.noise is not None:
             seen += self.noise[k]
-        commands = self.controller.step(k * self.interval, seen.tolist(), self.interval)
+        seen = seen.tolist()
+        if not math.isfinite(sum(seen)) or k - self._checked >= BOUNDS_BLOCK - 1:
+            self._check_bounds(k)
+        commands = self.controller.step(k * self.interval, seen, self.interval)
         if self._scatter:
             scattered = list(self._zero_commands)
             for i, command in zip(self.cmd_idx.tolist(), commands, strict=True):
