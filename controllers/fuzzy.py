@@ -183,6 +183,7 @@ class CompiledMamdani:
             _SURFACE_CACHE[key] = self._compile()
         self._e_lo, self._e_hi, self._ec_lo, self._ec_hi, self._flat = _SURFACE_CACHE[key]
         n = self.grid_points
+        self._last_node, self._last_cell = n - 1.0, n - 2  # index of the last node, cell
         self._e_scale = (n - 1) / (self._e_hi - self._e_lo)
         self._ec_scale = (n - 1) / (self._ec_hi - self._ec_lo)
         self.output_range = (float(self._out.universe[0]), float(self._out.universe[-1]))
@@ -266,25 +267,25 @@ class CompiledMamdani:
 
     def evaluate(self, e: float, ec: float) -> float:
         """Crisp output at inputs ``(e, ec)`` (clipped to the universes): bilinear lookup."""
-        n = self.grid_points
+        n, last = self.grid_points, self._last_cell
         if e <= self._e_lo:
             x = 0.0
         elif e >= self._e_hi:
-            x = n - 1.0
+            x = self._last_node
         else:
             x = (e - self._e_lo) * self._e_scale
         if ec <= self._ec_lo:
             y = 0.0
         elif ec >= self._ec_hi:
-            y = n - 1.0
+            y = self._last_node
         else:
             y = (ec - self._ec_lo) * self._ec_scale
         i = int(x)
         j = int(y)
-        if i > n - 2:
-            i = n - 2
-        if j > n - 2:
-            j = n - 2
+        if i > last:
+            i = last
+        if j > last:
+            j = last
         fx = x - i
         fy = y - j
         k = i * n + j
@@ -442,10 +443,12 @@ class TwoLoopFuzzy:
     def step(self, t: float, y: list[float], dt: float) -> list[float]:
         heave_force = self.ku_z * self.bounce.evaluate(y[0] * self.ke_z, y[1] * self.kec_z)
         pitch_moment = self.ku_phi * self.pitch.evaluate(y[2] * self.ke_phi, y[3] * self.kec_phi)
-        self.monitor[0] = heave_force
-        self.monitor[1] = pitch_moment
-        front = (self.b * heave_force - pitch_moment) * self._per_corner
-        rear = (self.a * heave_force + pitch_moment) * self._per_corner
+        monitor = self.monitor
+        monitor[0] = heave_force
+        monitor[1] = pitch_moment
+        per_corner = self._per_corner
+        front = (self.b * heave_force - pitch_moment) * per_corner
+        rear = (self.a * heave_force + pitch_moment) * per_corner
         return list(map((rear, front).__getitem__, self._is_front))
 
 
