@@ -86,3 +86,59 @@ def test_lumped_strut_velocity_is_the_suspension_travel_rate():
             np.testing.assert_allclose(
                 cols[f"strut_vel_{c}"], cols[f"susp_vel_{c}"], atol=1e-9, rtol=1e-6
             )
+
+
+class _RampPlant:
+    """One displacement measurement that rises by 0.1 m per exchange; NaN from ``nan_at``."""
+
+    measurement_names = ("heave",)
+    command_names = ("act_demand",)
+    dt = 1e-3
+    static_tire_load: dict = {}
+
+    def __init__(self, nan_at=None):
+        self.nan_at, self.step_index = nan_at, 0
+
+    def reset(self):
+        self.step_index = 0
+
+    def measure(self, out):
+        k = self.step_index
+        out[0] = float("nan") if self.nan_at is not None and k >= self.nan_at else 0.1 * k
+
+    def apply(self, commands):
+        pass
+
+    def advance(self, n_steps):
+        self.step_index += n_steps
+
+
+class _Recorder:
+    measurements = ("heave",)
+    commands = ("act_demand",)
+    monitor_names = ()
+
+    def __init__(self):
+        self.monitor, self.seen = [], []
+
+    def reset(self):
+        self.seen = []
+
+    def step(self, t, y, dt):
+        self.seen.append(y[0])
+        return [0.0]
+
+
+@pytest.mark.parametrize("nan_at", [None, 13])
+def test_bounds_are_checked_in_blocks_and_the_run_ends_before_the_first_bad_row(nan_at):
+    """heave passes its 1 m bound at exchange 11 (1.1 m); the block check finds it later but
+    reports t = 11 ms and keeps rows 0-10 only; a NaN is caught at once, never handed on."""
+    from cosim.loop import BOUNDS_BLOCK, Master, drive
+
+    controller = _Recorder()
+    rec = drive(Master(_RampPlant(nan_at), controller, duration=0.1, interval=1e-3))
+    assert rec.status == "diverged" and "heave = 1.1" in rec.cause
+    assert rec.stop_time == pytest.approx(11e-3) and rec.n == 11
+    assert all(np.isfinite(controller.seen))
+    # the block of rows 0-15 is checked at exchange 15, before its controller step
+    assert len(controller.seen) == (nan_at if nan_at is not None else BOUNDS_BLOCK - 1)
