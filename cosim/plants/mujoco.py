@@ -389,7 +389,7 @@ class LumpedMujocoPlant(MujocoPlant):
         z[sf] = self._act_force
         z[se] = self._exo[min(self.step_index, self._n_steps - 1)]
         n = self._n_model_measurements
-        np.dot(self._weights, z, out=out[:n])
+        self._weights.dot(z, out=out[:n])
         np.take(d.actuator_velocity, self._strut_actuators, out=out[n:])
 
 
@@ -580,13 +580,14 @@ class MultibodyPlant(MujocoPlant):
         r20 = 2.0 * (x * z - w * y)
         r21 = 2.0 * (y * z + w * x)
         r22 = 1.0 - 2.0 * (x * x + y * y)
-        return -math.asin(max(-1.0, min(1.0, r20))), math.atan2(r21, r22)
+        r20 = -1.0 if r20 < -1.0 else 1.0 if r20 > 1.0 else r20  # rounding of a unit quaternion
+        return -math.asin(r20), math.atan2(r21, r22)
 
     def _measure(self, out: np.ndarray, sensordata: np.ndarray | None = None) -> None:
         """The measurements from ``sensordata`` (default this plant's ``data.sensordata``; a
         batch passes its car's row)."""
         sensordata = self._sensordata if sensordata is None else sensordata
-        np.dot(self._weights, sensordata, out=out)
+        self._weights.dot(sensordata, out=out)  # the method: no Python-level dispatch
         out -= self._offset
         pitch, roll = self._pitch_roll(sensordata)
         out[self._i_pitch] = pitch - self._static_angles[0]
