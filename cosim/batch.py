@@ -257,7 +257,8 @@ class _Lockstep:
         self.batch.get_data(i, plant.data)
         plant.step_index = self._steps_done
         plant.closure_violation_max_m = self._closure_max[i]
-        plant._check(flush=True)
+        plant._check_warnings()
+        plant._sample_constraints(flush=True)
         self._closure_max[i] = plant.closure_violation_max_m
 
     def run(self, start: float) -> None:

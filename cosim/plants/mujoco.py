@@ -193,8 +193,7 @@ class MujocoPlant:
                 self.step_index += 1
         finally:
             opt.disableflags = flags
-        if sum(self._warning_numbers.tolist()) > self.warning_count:
-            self._check()  # raises
+        self._check_warnings()
         if self.step_index >= self._next_sample or self.step_index >= self._n_steps - 1:
             self._next_sample = self.step_index + self._sample_steps
             self._sample_constraints(False)
@@ -224,10 +223,9 @@ class MujocoPlant:
         models have none)."""
 
     # -- divergence -----------------------------------------------------------------------
-    def _check(self, flush: bool = False) -> None:
-        """Non-finite states surface as MuJoCo's bad-qpos/qvel/qacc warnings (``mj_step``
-        checks them) or as non-finite measurements (the master's bounds check); constraint
-        residuals are sampled here and checked in blocks (``_sample_constraints``)."""
+    def _check_warnings(self) -> None:
+        """Raise on a new MuJoCo warning: non-finite states surface as ``mj_step``'s
+        bad-qpos/qvel/qacc warnings or as non-finite measurements (the master's check)."""
         numbers = self._warning_numbers.tolist()
         warnings = sum(numbers)
         if warnings > self.warning_count:
@@ -235,7 +233,6 @@ class MujocoPlant:
             self.warning_count = warnings
             time = self.step_index * self.dt
             raise SimulationDiverged(time, f"MuJoCo warning {', '.join(names)}")
-        self._sample_constraints(flush)
 
 
 class LumpedMujocoPlant(MujocoPlant):
