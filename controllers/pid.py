@@ -195,7 +195,6 @@ class ForceTrackingLoop:
         self._feedforward = flow_feedforward
         self._lead = flow_lead
         self._previous_vel = [0.0] * len(corners)
-        self._v_max = v_max
         self._passthrough = tuple(
             i for i, name in enumerate(outer.commands) if name not in demand_names
         )

@@ -177,8 +177,7 @@ class _Lockstep:
         (``_order_free``), so the result does not depend on the summation order: it is the solo
         plant's to the bit."""
         sel = slice(None) if len(ids) == len(self.plants) else ids
-        rows = self.sensordata[sel] @ self._weights.T - self._offsets[sel]
-        self._rows[sel] = rows
+        self._rows[sel] = self.sensordata[sel] @ self._weights.T - self._offsets[sel]
 
     def _prep(self, s: int, ids: np.ndarray) -> None:
         """Physics step ``s``'s inputs of cars ``ids``: pad heights and actuator forces."""
