@@ -2,7 +2,7 @@
 
 Each class is a bank of ``channels`` identical actuators, one per actuated corner, stepped
 together (one call per physics step for the whole car). Common API, one value per channel in
-each list: ``reset()``, ``output(commands) -> forces`` (N), ``step(dt, commands, rel_vels) ->
+each sequence: ``reset()``, ``output(commands) -> forces`` (N), ``step(dt, commands, rel_vels) ->
 forces``, the attribute ``forces`` (N) and the class declarations ``feedthrough``, ``inert`` (no
 force, no state: a plant may skip it), ``force_commands`` (the commands are force demands; if
 not, a force-demand controller drives the bank through the PID force loop,
@@ -16,8 +16,15 @@ command. The force acts along the actuator's own axis (the strut on the multibod
 converts force demands given at the wheel: ``cosim.plants.multibody.MultibodyPlant``), positive
 pushes the body up and the wheel down; ``rel_vels`` (m/s) are the actuators' extension rates.
 ``commands`` are force demands (N) for :class:`IdealActuator` and :class:`LagActuator` and valve
-voltages (V) for :class:`HydraulicActuator`, held constant over ``dt``. Everything works on
-plain floats.
+voltages (V) for :class:`HydraulicActuator`, held constant over ``dt``. ``commands`` and
+``rel_vels`` are sequences of floats (float64 arrays are used as they are, without a copy);
+``forces`` and what ``output`` and ``step`` return are float64 arrays, which a bank may overwrite
+at its next ``step`` (the plant copies them into ``data.ctrl``).
+
+Fast path: :meth:`HydraulicActuator.step` runs the bank's update in a compiled kernel
+(``_linear_bank_step``, ``_nonlinear_bank_step``, numba) beside
+:meth:`HydraulicActuator.step_reference`, the same update in plain Python; the tests hold them
+to each other, bit for bit.
 """
 
 from __future__ import annotations
@@ -28,6 +35,8 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import control
+import numba
+import numpy as np
 
 from cosim.paths import params_dir
 
@@ -46,16 +55,16 @@ class NoActuator:
 
     def __init__(self, channels: int = 1):
         self.channels = channels
-        self.forces = [0.0] * channels
+        self.forces = np.zeros(channels)
 
     def reset(self) -> None:
         """Stateless."""
 
-    def output(self, commands: list[float]) -> list[float]:
-        return [0.0] * self.channels
+    def output(self, commands) -> np.ndarray:
+        return self.forces
 
-    def step(self, dt: float, commands: list[float], rel_vels: list[float]) -> list[float]:
-        return [0.0] * self.channels
+    def step(self, dt: float, commands, rel_vels) -> np.ndarray:
+        return self.forces
 
 
 class IdealActuator:
@@ -69,17 +78,19 @@ class IdealActuator:
     def __init__(self, force_limit: float = math.inf, channels: int = 1):
         self.force_limit = force_limit
         self.channels = channels
-        self.forces = [0.0] * channels
+        self.forces = np.zeros(channels)
 
     def reset(self) -> None:
-        self.forces = [0.0] * self.channels
+        self.forces = np.zeros(self.channels)
 
-    def output(self, commands: list[float]) -> list[float]:
-        limit = self.force_limit
-        return [-limit if c < -limit else limit if c > limit else c for c in commands]
+    def output(self, commands) -> np.ndarray:
+        """The clipped commands (a new array; NaN passes as NaN)."""
+        forces = np.empty(self.channels)
+        _clip_bank(np.asarray(commands), self.force_limit, forces)
+        return forces
 
-    def step(self, dt: float, commands: list[float], rel_vels: list[float]) -> list[float]:
-        self.forces = self.output(commands)
+    def step(self, dt: float, commands, rel_vels) -> np.ndarray:
+        _clip_bank(np.asarray(commands), self.force_limit, self.forces)
         return self.forces
 
 
@@ -97,26 +108,26 @@ class LagActuator:
         self.time_constant = time_constant
         self.force_limit = force_limit
         self.channels = channels
-        self.forces = [0.0] * channels
+        self.forces = np.zeros(channels)
         self._dt = -1.0
         self._decay = 0.0
 
     def reset(self) -> None:
-        self.forces = [0.0] * self.channels
+        self.forces[:] = 0.0
 
-    def output(self, commands: list[float]) -> list[float]:
-        return list(self.forces)
+    def output(self, commands) -> np.ndarray:
+        return self.forces
 
-    def step(self, dt: float, commands: list[float], rel_vels: list[float]) -> list[float]:
+    def step(self, dt: float, commands, rel_vels) -> np.ndarray:
         if dt != self._dt:
             self._dt = dt
             self._decay = math.exp(-dt / self.time_constant)
-        decay, limit = self._decay, self.force_limit
-        forces = []
-        for command, force in zip(commands, self.forces, strict=True):
-            target = -limit if command < -limit else limit if command > limit else command
-            forces.append(target + (force - target) * decay)
-        self.forces = forces
+        limit = self.force_limit
+        target = np.minimum(np.maximum(commands, -limit), limit)
+        forces = self.forces
+        forces -= target
+        forces *= self._decay
+        forces += target
         return forces
 
 
@@ -207,21 +218,24 @@ class HydraulicActuator:
         )
         self._dt = -1.0
         self.n_sub = 1
-        self.reset()
+        #: the bank's state, the kernels' one array: row 0 the forces (N), row 1 the spool
+        #: displacements (m); ``forces`` and ``spools`` are views of its rows
+        self._state = np.zeros((2, channels))
+        self.forces, self.spools = self._state
 
     def reset(self) -> None:
-        self.forces = [0.0] * self.channels
-        self.spools = [0.0] * self.channels  # spool displacements (m)
+        self._state[:] = 0.0
 
-    def output(self, commands: list[float]) -> list[float]:
-        return list(self.forces)
+    def output(self, commands) -> np.ndarray:
+        return self.forces
 
     def _prepare(self, dt: float) -> None:
         """Per-``dt`` coefficients (recomputed only when ``dt`` changes). Linear model over a
         step with the spool target ``x_t = spool_gain*v`` and ``rel_vel`` held, from
         ``f0``, ``x0``: ``f = e2*f0 + c_v*(phi2*x_t + psi*(x0 - x_t)) - k_h*phi2*rel_vel``,
         ``x = x_t + e1*(x0 - x_t)``, with ``e_i = exp(-a_i*dt)`` (``a1 = 1/tau_v``,
-        ``a2 = leakage_rate``), ``phi2 = (1 - e2)/a2``, ``psi = (e1 - e2)/(a2 - a1)``."""
+        ``a2 = leakage_rate``), ``phi2 = (1 - e2)/a2``, ``psi = (e1 - e2)/(a2 - a1)``. The
+        kernels take them as one array each, in the order their first lines unpack."""
         self._dt = dt
         p = self.params
         a1, a2 = self._valve_rate, self._leak
@@ -235,29 +249,67 @@ class HydraulicActuator:
         self._spool_per_volt = (1.0 - e1) * p.spool_gain
         self._spool_decay = e1
         self.n_sub = max(1, math.ceil(dt * self.fastest_eigenvalue / 0.5)) if self._nonlinear else 1
+        self._linear_coefficients = np.array(
+            [
+                self._force_decay,
+                self._force_per_volt,
+                self._force_per_spool,
+                self._force_per_rel_vel,
+                self._spool_per_volt,
+                self._spool_decay,
+                self._voltage_limit,
+                self._force_limit,
+            ]
+        )
+        self._nonlinear_coefficients = np.array(
+            [
+                dt / self.n_sub,
+                self._valve_rate,
+                p.supply_pressure,
+                p.gamma,
+                self._leak,
+                p.alpha * p.piston_area,
+                p.spool_gain,
+                p.voltage_limit,
+                p.piston_area,
+                p.force_limit,
+            ]
+        )
 
-    def step(self, dt: float, commands: list[float], rel_vels: list[float]) -> list[float]:
+    def step(self, dt: float, commands, rel_vels) -> np.ndarray:
+        """The fast path: :meth:`step_reference`'s update by a compiled kernel, the same bits."""
+        if dt != self._dt:
+            self._prepare(dt)
+        commands, rel_vels = np.asarray(commands), np.asarray(rel_vels)
+        if self._nonlinear:
+            _nonlinear_bank_step(
+                self._nonlinear_coefficients, self.n_sub, commands, rel_vels, self._state
+            )
+        else:
+            _linear_bank_step(self._linear_coefficients, commands, rel_vels, self._state)
+        return self.forces
+
+    def step_reference(self, dt: float, commands, rel_vels) -> np.ndarray:
+        """The bank's update over ``dt`` in plain Python, channel by channel (``step`` is the
+        same arithmetic compiled)."""
         if dt != self._dt:
             self._prepare(dt)
         if self._nonlinear:
-            return self._step_nonlinear(dt, commands, rel_vels)
+            return self._step_nonlinear_reference(dt, commands, rel_vels)
         v_max, f_max = self._voltage_limit, self._force_limit
-        force_decay, per_volt = self._force_decay, self._force_per_volt
-        per_spool, per_rel_vel = self._force_per_spool, self._force_per_rel_vel
-        spool_per_volt, spool_decay = self._spool_per_volt, self._spool_decay
         forces, spools = self.forces, self.spools
         for i, command in enumerate(commands):
-            volts = -v_max if command < -v_max else v_max if command > v_max else command
-            spool = spools[i]
+            volts = _clip(float(command), v_max)
+            spool = float(spools[i])
             force = (
-                force_decay * forces[i]
-                + per_volt * volts
-                + per_spool * spool
-                - per_rel_vel * rel_vels[i]
+                self._force_decay * float(forces[i])
+                + self._force_per_volt * volts
+                + self._force_per_spool * spool
+                - self._force_per_rel_vel * float(rel_vels[i])
             )
-            spools[i] = spool_per_volt * volts + spool_decay * spool
-            forces[i] = -f_max if force < -f_max else f_max if force > f_max else force
-        return list(forces)
+            spools[i] = self._spool_per_volt * volts + self._spool_decay * spool
+            forces[i] = _clip(force, f_max)
+        return forces
 
     def _pressure_rate(self, pressure: float, spool: float, rel_vel: float) -> float:
         p = self.params
@@ -265,18 +317,16 @@ class HydraulicActuator:
         flow = p.gamma * spool * math.sqrt(drop) if drop > 0.0 else 0.0
         return -self._leak * pressure - p.alpha * p.piston_area * rel_vel + flow
 
-    def _step_nonlinear(
-        self, dt: float, commands: list[float], rel_vels: list[float]
-    ) -> list[float]:
+    def _step_nonlinear_reference(self, dt: float, commands, rel_vels) -> np.ndarray:
         p = self.params
         h = dt / self.n_sub
         rate = self._valve_rate
         ps = p.supply_pressure
         for i, command in enumerate(commands):
-            spool_target = p.spool_gain * _clip(command, p.voltage_limit)
-            rel_vel = rel_vels[i]
-            pressure = self.forces[i] / p.piston_area
-            spool = self.spools[i]
+            spool_target = p.spool_gain * _clip(float(command), p.voltage_limit)
+            rel_vel = float(rel_vels[i])
+            pressure = float(self.forces[i]) / p.piston_area
+            spool = float(self.spools[i])
             for _ in range(self.n_sub):
                 k1p = self._pressure_rate(pressure, spool, rel_vel)
                 k1x = rate * (spool_target - spool)
@@ -293,7 +343,69 @@ class HydraulicActuator:
                 spool += h * (k1x + 2.0 * k2x + 2.0 * k3x + k4x) / 6.0
             self.spools[i] = spool
             self.forces[i] = _clip(p.piston_area * pressure, p.force_limit)
-        return list(self.forces)
+        return self.forces
+
+
+_clip_compiled = numba.njit(_clip)
+
+
+@numba.njit
+def _clip_bank(commands, limit, forces) -> None:
+    """``forces[i] = _clip(commands[i], limit)`` (the ideal actuator's output)."""
+    for i in range(forces.shape[0]):
+        forces[i] = _clip_compiled(commands[i], limit)
+
+
+@numba.njit
+def _linear_bank_step(coefficients, commands, rel_vels, state) -> None:
+    """``HydraulicActuator.step_reference``'s linear update of ``state`` (forces, spools) in
+    place (coefficients: ``HydraulicActuator._prepare``)."""
+    decay, per_volt, per_spool, per_rel_vel = coefficients[0:4]
+    spool_per_volt, spool_decay, v_max, f_max = coefficients[4:8]
+    forces, spools = state[0], state[1]
+    for i in range(forces.shape[0]):
+        volts = _clip_compiled(commands[i], v_max)
+        spool = spools[i]
+        force = decay * forces[i] + per_volt * volts + per_spool * spool - per_rel_vel * rel_vels[i]
+        spools[i] = spool_per_volt * volts + spool_decay * spool
+        forces[i] = _clip_compiled(force, f_max)
+
+
+@numba.njit
+def _pressure_rate(pressure, spool, rel_vel, ps, gamma, leak, alpha_area) -> float:
+    drop = ps - pressure if spool >= 0.0 else ps + pressure
+    flow = gamma * spool * math.sqrt(drop) if drop > 0.0 else 0.0
+    return -leak * pressure - alpha_area * rel_vel + flow
+
+
+@numba.njit
+def _nonlinear_bank_step(coefficients, n_sub, commands, rel_vels, state) -> None:
+    """``HydraulicActuator.step_reference``'s RK4 update of ``state`` (forces, spools) in
+    place, ``n_sub`` sub-steps of ``h`` (coefficients: ``HydraulicActuator._prepare``)."""
+    h, rate, ps, gamma, leak, alpha_area = coefficients[0:6]
+    spool_gain, v_max, area, f_max = coefficients[6:10]
+    forces, spools = state[0], state[1]
+    for i in range(forces.shape[0]):
+        spool_target = spool_gain * _clip_compiled(commands[i], v_max)
+        rel_vel = rel_vels[i]
+        pressure = forces[i] / area
+        spool = spools[i]
+        for _ in range(n_sub):
+            k1p = _pressure_rate(pressure, spool, rel_vel, ps, gamma, leak, alpha_area)
+            k1x = rate * (spool_target - spool)
+            x2 = spool + 0.5 * h * k1x
+            k2p = _pressure_rate(pressure + 0.5 * h * k1p, x2, rel_vel, ps, gamma, leak, alpha_area)
+            k2x = rate * (spool_target - x2)
+            x3 = spool + 0.5 * h * k2x
+            k3p = _pressure_rate(pressure + 0.5 * h * k2p, x3, rel_vel, ps, gamma, leak, alpha_area)
+            k3x = rate * (spool_target - x3)
+            x4 = spool + h * k3x
+            k4p = _pressure_rate(pressure + h * k3p, x4, rel_vel, ps, gamma, leak, alpha_area)
+            k4x = rate * (spool_target - x4)
+            pressure = _clip_compiled(pressure + h * (k1p + 2.0 * k2p + 2.0 * k3p + k4p) / 6.0, ps)
+            spool += h * (k1x + 2.0 * k2x + 2.0 * k3x + k4x) / 6.0
+        spools[i] = spool
+        forces[i] = _clip_compiled(area * pressure, f_max)
 
 
 def hydraulic_transfer_function(

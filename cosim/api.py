@@ -269,15 +269,15 @@ def compare_twin(
     overrides: Overrides = None,
     out: str | os.PathLike | None = None,
     *,
-    amplitudes: Sequence[float] | None = None,
+    amplitude_sweep: bool = False,
 ) -> Comparison:
     """The MuJoCo plant of ``scenario`` against its linear twin (``cosim compare``): time
-    histories, PSDs, frequency responses, modes and, given road scale factors ``amplitudes``, an
-    amplitude sweep; writes ``compare.json``, ``report.md`` and figures into ``out`` (default
+    histories, PSDs, frequency responses, modes and, with ``amplitude_sweep``, the sweep over
+    ISO 8608 classes A-E and bumps of 5-100 mm (where each signal departs and why); writes
+    ``compare.json``, ``report.md`` and figures into ``out`` (default
     ``runs/compare-<scenario>``)."""
     from cosim.compare import compare
 
     directory = Path(out) if out else Path(f"runs/compare-{Path(scenario).stem}")
-    amplitudes = list(amplitudes) if amplitudes else None
-    summary = compare(os.fspath(scenario), directory, _set_args(overrides), amplitudes)
+    summary = compare(os.fspath(scenario), directory, _set_args(overrides), amplitude_sweep)
     return Comparison(directory, summary)

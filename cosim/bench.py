@@ -2,7 +2,9 @@
 
 - co-simulation vs bare ``mj_step``: the master loop with its controller and actuators against a
   plain ``mj_step`` loop over the same compiled model and data (per physics step);
-- road driving vs the four-post rig (multibody car, per physics step);
+- road driving vs the four-post rig (multibody car, per physics step): the rig's car with its
+  contact tires on the road, and the road car of ``multibody_road`` (Magic Formula tires, the
+  steering rack held at centre), each against the rig;
 - the fuzzy fast path vs ``ControlSystemSimulation.compute()`` (per call);
 - recording overhead: pose capture and ``recording.rrd`` for a 20 s multibody run, as a
   fraction of its loop time;
@@ -92,13 +94,28 @@ def cosim_vs_bare(seconds: float) -> list[dict]:
 
 
 def road_vs_rig(seconds: float) -> dict:
-    rig_sim = _build("multibody-passive-iso-c-50kmh", [], seconds)
-    road_sim = _build("multibody-passive-iso-c-50kmh", ["vehicle.test_mode=road"], seconds)
-    rig = road = math.inf
+    """The passive ISO C scenario per physics step on the four-post rig, driving the road with
+    the same car (contact tires), and driving it with the road car of ``multibody_road``
+    (Magic Formula tires). Best of ``REPEATS``, alternated."""
+    road = ["vehicle.test_mode=road"]
+    sims = {
+        "rig": _build("multibody-passive-iso-c-50kmh", [], seconds),
+        "road": _build("multibody-passive-iso-c-50kmh", road, seconds),
+        "road_mf": _build(
+            "multibody-passive-iso-c-50kmh", [*road, "vehicle.params=multibody_road"], seconds
+        ),
+    }
+    best = dict.fromkeys(sims, math.inf)
     for _ in range(REPEATS):
-        rig = min(rig, _cosim_step_us(rig_sim))
-        road = min(road, _cosim_step_us(road_sim))
-    return {"rig_step_us": rig, "road_step_us": road, "road_over_rig": road / rig}
+        for key, sim in sims.items():
+            best[key] = min(best[key], _cosim_step_us(sim))
+    return {
+        "rig_step_us": best["rig"],
+        "road_step_us": best["road"],
+        "road_over_rig": best["road"] / best["rig"],
+        "road_mf_step_us": best["road_mf"],
+        "road_mf_over_rig": best["road_mf"] / best["rig"],
+    }
 
 
 def recording_overhead(seconds: float = 20.0) -> dict:
@@ -251,7 +268,8 @@ def table(result: dict) -> str:
     rr = result["road_vs_rig"]
     lines.append(
         f"\nroad vs rig (multibody, per step): {rr['road_step_us']:.1f} / {rr['rig_step_us']:.1f}"
-        f" µs = {rr['road_over_rig']:.2f}x"
+        f" µs = {rr['road_over_rig']:.2f}x; road driving, MF tires vs four-post rig: "
+        f"{rr['road_mf_step_us']:.1f} / {rr['rig_step_us']:.1f} µs = {rr['road_mf_over_rig']:.2f}x"
     )
     lines.append("\nbatched multibody cars (car-steps/s): N, 1 thread, 2 threads, ratio")
     for row in result["batched"]["rows"]:

@@ -167,13 +167,19 @@ def _cmd_kinematics(args) -> int:
 
     summary = run_kinematics(args.params, Path(args.out))
     print(json.dumps(summary, indent=2))
+    print("\nK&C targets (mid-size passenger car):")
+    for t in summary["targets"]:
+        verdict = "pass" if t["passed"] else "FAIL"
+        print(f"  {verdict}  {t['quantity']}: {t['value']:.4g} {t['unit']} ({t['requirement']})")
     return 0
 
 
 def _cmd_compare(args) -> int:
     from cosim import api
 
-    comparison = api.compare_twin(args.scenario, args.set, args.out, amplitudes=args.amplitudes)
+    comparison = api.compare_twin(
+        args.scenario, args.set, args.out, amplitude_sweep=args.amplitude_sweep
+    )
     worst = max(s["rel_rms_error"] for s in comparison.summary["signals"].values())
     print(
         f"{comparison.summary['scenario']}: compare.json, report.md and figures in "
@@ -259,7 +265,7 @@ def parser() -> argparse.ArgumentParser:
     sw.set_defaults(func=_cmd_sweep)
 
     rep = sub.add_parser("reproduce", help="run a reference study: tables (CSV, Markdown), figures")
-    rep.add_argument("study", help="A, B, C, D, E, or all (all also writes DIR.md)")
+    rep.add_argument("study", help="A-E, R (road driving), or all (all also writes DIR.md)")
     rep.add_argument("--out", help="output directory (default runs/reproduce-<study>)")
     rep.set_defaults(func=_cmd_reproduce)
 
@@ -290,7 +296,11 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("scenario")
     c.add_argument("--out", help="output directory (default runs/compare-<scenario>)")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    c.add_argument("--amplitudes", type=float, nargs="+", help="road scale factors to sweep")
+    c.add_argument(
+        "--amplitude-sweep",
+        action="store_true",
+        help="sweep ISO 8608 classes A-E and bumps of 5-100 mm: where and why the twin departs",
+    )
     c.set_defaults(func=_cmd_compare)
 
     lin = sub.add_parser("linearize", help="export the MuJoCo model's linearisation (.npz)")

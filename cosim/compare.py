@@ -15,9 +15,11 @@ The composition of ``cosim.analysis``; what it runs and writes into ``out_dir``:
   ``[vehicle]``-table twin (``modes_vehicle_table_twin``: the errors before the K&C mapping);
 - **LQR designs** (``lqr``, ``analysis.lqr_comparison``, when the scenario's controller is an
   LQR): the gain designed on the twin against the gain designed on the MuJoCo linearisation;
-- **amplitude sweep** (``amplitudes``): the time-history comparison with the road (and road rate)
-  scaled by each factor, rel RMS error of ``heave_acc`` and the lowest tire-load ratio
-  ``min (static + dynamic)/static`` (0 = a tire lifts off);
+- **amplitude sweep** (``amplitude_sweep=True``, ``analysis.amplitude_sweep``): ISO 8608
+  classes A to E and bumps of 5 to 100 mm, both runs per case; per signal the relative RMS
+  error, the first case past 10 % and the causes found in that MuJoCo run (stop engaged, tire
+  lift-off, damper knee, valve saturation, kinematic nonlinearity), written also as
+  ``amplitude_sweep.csv`` and ``amplitude_sweep.md``;
 - ``compare.json``, PNG figures (``analysis.plots``), ``report.md`` (``analysis.report``, from
   the numbers alone) and ``linearization.npz`` with an LQR.
 """
@@ -27,19 +29,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from cosim.analysis.amplitude_sweep import sweep_amplitudes, write_csv
 from cosim.analysis.frequency_response import frequency_responses
 from cosim.analysis.linearize import linearize_scenario
 from cosim.analysis.lqr_comparison import lqr_comparison
 from cosim.analysis.modes import dof_groups, match_modes, state_modes
 from cosim.analysis.plots import plot_amplitudes, plot_frf, plot_time_and_psd
-from cosim.analysis.report import report_markdown
-from cosim.analysis.time_history import (
-    amplitude_sweep,
-    compared_signals,
-    on_twin,
-    run_columns,
-    signal_stats,
-)
+from cosim.analysis.report import report_markdown, sweep_markdown
+from cosim.analysis.time_history import compared_signals, on_twin, run_columns, signal_stats
 from cosim.analysis.twin_mapping import multibody_mapping, multibody_twin
 from cosim.run import build, in_window
 from cosim.scenario import Scenario, load
@@ -56,7 +53,7 @@ def scenario_pair(name_or_path: str, overrides=()) -> tuple[Scenario, Scenario, 
     return nonlinear, linear, source
 
 
-def compare(name_or_path: str, out_dir, overrides=(), amplitudes=None) -> dict:
+def compare(name_or_path: str, out_dir, overrides=(), amplitude_sweep=False) -> dict:
     """Run the comparison (module docstring); write ``compare.json``, figures and ``report.md``
     into ``out_dir`` and return what ``compare.json`` holds."""
     out = Path(out_dir)
@@ -108,10 +105,12 @@ def compare(name_or_path: str, out_dir, overrides=(), amplitudes=None) -> dict:
         result["modes_vehicle_table_twin"] = match_modes(vehicle_table_twin, found)
     if nonlinear.controller.type == "lqr":
         result["lqr"] = lqr_comparison(nonlinear, source, sim_mj, lin, out)
-    if amplitudes:
-        rows = amplitude_sweep(sim_mj, sim_tw, source, start, amplitudes)
-        result["amplitudes"] = rows
-        figures.append(plot_amplitudes(rows, out))
+    if amplitude_sweep:
+        sweep = sweep_amplitudes(nonlinear, linear, source, lumped)
+        result["amplitude_sweep"] = sweep
+        write_csv(sweep, out / "amplitude_sweep.csv")
+        (out / "amplitude_sweep.md").write_text("\n".join(sweep_markdown(sweep)) + "\n")
+        figures.append(plot_amplitudes(sweep, out))
     result["figures"] = figures
     (out / "compare.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     (out / "report.md").write_text(report_markdown(result))

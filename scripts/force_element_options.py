@@ -81,7 +81,8 @@ from cosim.vehicle.magic_formula import (
     kinematic_slips,
     load_tire,
 )
-from cosim.vehicle.tire_force import address_of, compile_formula, dof_chains, double_pointer
+from cosim.vehicle.passive_callbacks import address_of, double_pointer
+from cosim.vehicle.tire_force import compile_formula, dof_chains
 
 SCENARIO = "multibody-passive-iso-c-50kmh"
 TIRE = "tire_235_60r16"

@@ -89,8 +89,8 @@ def test_lag_matches_exponential():
 def test_lag_and_ideal_limits():
     lag = LagActuator(0.01, force_limit=1000.0)
     assert max(simulate(lag, 1e-3, np.full(200, 5e3), np.zeros(200))) <= 1000.0
-    ideal = IdealActuator(force_limit=1000.0)
-    assert ideal.step(1e-3, [-5e3, 300.0], [0.0, 0.0]) == [-1000.0, 300.0]
+    ideal = IdealActuator(force_limit=1000.0, channels=2)
+    assert ideal.step(1e-3, [-5e3, 300.0], [0.0, 0.0]).tolist() == [-1000.0, 300.0]
 
 
 def test_channels_are_independent_actuators():
@@ -103,7 +103,31 @@ def test_channels_are_independent_actuators():
         single = [HydraulicActuator(params) for _ in range(4)]
         for v, w in zip(volts, rel_vels.tolist(), strict=True):
             alone = [a.step(1e-3, [v[i]], [w[i]])[0] for i, a in enumerate(single)]
-            assert bank.step(1e-3, v, w) == alone
+            assert bank.step(1e-3, v, w).tolist() == alone
+
+
+@pytest.mark.parametrize("model", ("linear", "nonlinear"))
+@pytest.mark.parametrize("dt", (5e-4, 1e-3, 7e-3))
+def test_hydraulic_fast_path_is_the_reference_bit_for_bit(model, dt):
+    """The compiled bank update against the plain Python one, from the same states, over random
+    valve voltages (within and beyond the limit) and strut velocities large enough to drive the
+    force into its limit; the 7 ms step takes the nonlinear model to more sub-steps."""
+    rng = np.random.default_rng(7)
+    params = replace(HydraulicParams(), model=model)
+    fast, reference = HydraulicActuator(params, 4), HydraulicActuator(params, 4)
+    saturated = 0
+    for _ in range(2000):
+        volts = rng.normal(0.0, 8.0, 4)
+        rel_vels = rng.normal(0.0, 0.3, 4)
+        forces = fast.step(dt, volts, rel_vels)
+        expected = reference.step_reference(dt, volts.tolist(), rel_vels.tolist())
+        assert np.array_equal(forces, expected)
+        assert np.array_equal(fast.spools, reference.spools)
+        saturated += int(np.sum(np.abs(forces) >= 0.999 * params.force_limit))
+    assert (
+        fast.n_sub == reference.n_sub == (1 if model == "linear" else math.ceil(dt * 721.2 / 0.5))
+    )
+    assert saturated > 0  # the force (or pressure) limit was reached
 
 
 def test_actuator_from_config():

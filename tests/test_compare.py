@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from controllers.lqr import BRYSON_CONTROL_WEIGHT, bryson_weights, design_gain, force_inputs
+from cosim.analysis.amplitude_sweep import departures
 from cosim.analysis.frequency_response import (
     BAND_HZ,
     db,
@@ -20,7 +21,7 @@ from cosim.analysis.frequency_response import (
 from cosim.analysis.linearization import load_linearization
 from cosim.analysis.linearize import linearize, linearize_scenario
 from cosim.analysis.modes import dof_groups, match_modes, state_modes
-from cosim.analysis.report import FLAG_REL_RMS_ERROR, findings
+from cosim.analysis.report import FLAG_REL_RMS_ERROR, findings, sweep_finding, sweep_markdown
 from cosim.analysis.twin_mapping import multibody_mapping, multibody_twin
 from cosim.compare import compare
 from cosim.params import load_params
@@ -39,17 +40,22 @@ def half_twin():
 def test_lumped_half_car_agrees_with_its_twin(tmp_path):
     """Issue 6's done-when: RK4 rel RMS error of body acceleration < 1e-4, FRFs within 0.1 dB
     over 0.5-15 Hz, modes within 0.5 %."""
-    result = compare(HALF, tmp_path, ["sim.integrator=rk4"], amplitudes=[0.5, 2.0])
+    result = compare(HALF, tmp_path, ["sim.integrator=rk4"], amplitude_sweep=True)
     assert result["signals"]["heave_acc"]["rel_rms_error"] < 1e-4
     assert all(s["correlation"] > 0.999999 for s in result["signals"].values())
     assert all(s["max_abs_db_difference"] < 0.1 for s in result["frf"]["signals"].values())
     assert len(result["modes"]) == 4
     assert all(abs(m["rel_error_hz"]) < 5e-3 for m in result["modes"])
-    # the lumped tire is a tendon: no lift-off nonlinearity, the gap stays flat with amplitude
-    errors = [a["heave_acc_rel_rms_error"] for a in result["amplitudes"]]
-    assert max(errors) < 1e-4
+    # the lumped tire is a tendon: no lift-off nonlinearity, the gap stays flat up to ISO E and
+    # a 100 mm bump, and no case departs
+    sweep = result["amplitude_sweep"]
+    assert len(sweep["cases"]) == 10
+    assert max(e for c in sweep["cases"] for e in c["rel_rms_error"].values()) < 1e-4
+    assert all(c["causes"] == [] for c in sweep["cases"])
+    assert all(d is None for f in sweep["departures"].values() for d in f.values())
     assert json.loads((tmp_path / "compare.json").read_text())["scenario"] == HALF
-    for name in ("report.md", "time_histories.png", "psd.png", "frf.png", "amplitude_sweep.png"):
+    figures = ("report.md", "time_histories.png", "psd.png", "frf.png", "amplitude_sweep.png")
+    for name in (*figures, "amplitude_sweep.csv", "amplitude_sweep.md"):
         assert (tmp_path / name).stat().st_size > 0
 
 
@@ -116,9 +122,7 @@ def test_linearize_export_round_trips_and_gives_the_twins_lqr_gain(tmp_path, hal
 
 @pytest.mark.slow
 def test_multibody_compare_writes_a_finite_report(tmp_path):
-    result = compare(
-        "multibody-passive-iso-c-50kmh", tmp_path, ["sim.duration=2.0"], amplitudes=[1.0]
-    )
+    result = compare("multibody-passive-iso-c-50kmh", tmp_path, ["sim.duration=2.0"])
     for name in ("report.md", "compare.json", "time_histories.png", "frf.png"):
         assert (tmp_path / name).stat().st_size > 0
     numbers = [v for s in result["signals"].values() for v in s.values()]
@@ -161,12 +165,18 @@ def test_findings_flag_every_signal_over_ten_percent():
 
 def test_multibody_twin_from_kc_and_effective_unsprung_masses_matches_the_modes(tmp_path):
     """The multibody car's twin takes the K&C wheel rates and the inertial effective unsprung
-    masses: every wheel-hop mode within 1 % (the [vehicle]-table twin, 53 kg front, is +5.8 %
-    off on the front hop) and the body modes within 5 %."""
+    masses: every wheel-hop mode within 1 % and the body modes within 6 %. The Ref A car's part
+    masses are set so that its effective unsprung masses are Ref A's (53 and 117 kg) within 2 %,
+    by inertia and by weight, and its wheel rates Ref A's within 2 %: the [vehicle]-table twin
+    then matches the wheel hops within 2 % too."""
     params = load_params("multibody_ref_a")
     mapping = multibody_mapping(params, tmp_path)
     front, rear = mapping["front"], mapping["rear"]
-    assert 45.0 < front["twin_unsprung_mass_kg"] < 50.0  # arms pivot on the chassis: < 53 kg
+    for axle, m in mapping.items():
+        table = params[f"unsprung_mass_{axle}"]
+        assert m["unsprung_mass_inertial_kg"] == pytest.approx(table, rel=0.02), axle
+        assert m["unsprung_mass_gravity_kg"] == pytest.approx(table, rel=0.02), axle
+        assert m["wheel_rate_Npm"] == pytest.approx(params[f"spring_rate_{axle}"], rel=0.02)
     assert front["twin_unsprung_mass_kg"] == front["unsprung_mass_inertial_kg"]
     assert rear["twin_wheel_rate_Npm"] == rear["wheel_rate_Npm"]
     twin = multibody_twin(params, mapping)
@@ -178,9 +188,13 @@ def test_multibody_twin_from_kc_and_effective_unsprung_masses_matches_the_modes(
     before = match_modes(build_lumped(params, "full"), found)
     assert len(after) == 7
     for m in after:
-        limit = 0.01 if m["class"].startswith("wheel") else 0.05
+        # body modes: the twin keeps the [vehicle] table's sprung inertias, to which the
+        # multibody car's arms and struts add a few per cent (most in roll)
+        limit = 0.01 if m["class"].startswith("wheel") else 0.06
         assert abs(m["rel_error_hz"]) < limit, m
-    assert min(m["rel_error_hz"] for m in before if m["class"] == "wheel_front") > 0.05
+    for m in before:
+        if m["class"].startswith("wheel"):
+            assert abs(m["rel_error_hz"]) < 0.02, m
 
 
 @pytest.mark.slow
@@ -216,3 +230,28 @@ def test_lumped_lqr_compare_designs_the_same_gain_on_both(tmp_path):
     assert q["gain_rel_difference"] < 1e-5
     assert "reduction" not in q
     assert q["closed_loop"]["mujoco_gain_on_linearisation"]["stable"]
+
+
+def test_the_sweep_section_names_where_and_why_each_signal_departs():
+    lift = [{"cause": "tire lift-off", "first_s": 0.45, "corners": ["fl", "fr"]}]
+    cases = [
+        {"family": "bump", "label": "20 mm", "road_rms_m": 0.002, "road_peak_m": 0.02,
+         "rel_rms_error": {"heave_acc": 0.03, "pitch_acc": 0.04}, "causes": []},
+        {"family": "bump", "label": "50 mm", "road_rms_m": 0.005, "road_peak_m": 0.05,
+         "rel_rms_error": {"heave_acc": 0.63, "pitch_acc": 0.04}, "causes": lift},
+    ]  # fmt: skip
+    sweep = {
+        "threshold": 0.1,
+        "duration_s": 4.0,
+        "bump_length_m": 2.0,
+        "signals": ["heave_acc", "pitch_acc"],
+        "cases": cases,
+        "departures": departures(cases, ["heave_acc", "pitch_acc"]),
+    }
+    text = "\n".join(sweep_markdown(sweep))
+    assert "| heave_acc | 50 mm (0.63) | tire lift-off (fl, fr from 0.45 s) |" in text
+    assert "| pitch_acc | not within the sweep |  |" in text
+    assert sweep_finding(sweep) == (
+        "Amplitude sweep: heave_acc first passes 10% relative RMS error at bump height 50 mm "
+        "(0.63; tire lift-off (fl, fr from 0.45 s))."
+    )

@@ -126,8 +126,8 @@ LAYERS = {
     ),
     "runs": ("cosim.run", "cosim.run_recording", "cosim.force_loop", "cosim.batch"),
     "analysis and sweeps": (
-        "cosim.analysis", "cosim.compare", "cosim.kinematics", "cosim.sweep", "cosim.tuning",
-        "cosim.reproduce", "cosim.bench", "cosim.replay",
+        "cosim.analysis", "cosim.compare", "cosim.kinematics", "cosim.compliance", "cosim.sweep",
+        "cosim.tuning", "cosim.reproduce", "cosim.reproduce_road", "cosim.bench", "cosim.replay",
     ),
     "API and CLI": ("cosim.api", "cosim.cli", "cosim"),
 }  # fmt: skip

@@ -73,10 +73,45 @@ def test_unknown_study(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("study", sorted(STUDIES))
+@pytest.mark.parametrize("study", sorted(set(STUDIES) - {"R"}))
 def test_each_study_runs_quick(study, tmp_path):
     result = reproduce(study, tmp_path, quick=True)
     assert result["tables"] and result["figures"]
     for name in result["tables"]:
         assert (tmp_path / f"{study}_{name}.csv").is_file()
         assert (tmp_path / f"{study}_{name}.md").is_file()
+
+
+@pytest.mark.slow
+def test_road_study_runs_quick_and_meets_the_closed_forms(tmp_path):
+    """The road-driving study, quick: braking at a constant deceleration a stops in v0^2/(2a) and
+    moves m a h / L from the rear axle to the front (a rigid car in steady braking); on the
+    circle each steady state's lateral acceleration is v^2/R and the road-wheel angle
+    extrapolated to 0 g is the Ackermann angle L/R; the point contact reads the cleat itself, the
+    enveloping tire a lower and longer effective road; straight, the driver holds the line."""
+    result = reproduce("R", tmp_path, quick=True)
+    t = result["tables"]
+    parts = ("circle", "straight", "braking", "cleat", "lane_change")
+    assert result["figures"] == sorted(f"R_{name}.png" for name in parts)
+    (brake,) = t["braking"]
+    demanded = brake["demanded deceleration (m/s^2)"]
+    assert brake["measured deceleration (m/s^2)"] == pytest.approx(demanded, rel=0.01)
+    assert brake["stopping distance (m)"] == pytest.approx(brake["v0^2/(2a) (m)"], rel=0.02)
+    transfer = brake["m a h / L (N)"]
+    assert brake["front axle load change (N)"] == pytest.approx(transfer, rel=0.03)
+    assert brake["rear axle load change (N)"] == pytest.approx(-transfer, rel=0.03)
+    assert brake["front slip (-)"] < 0.0 and brake["rear slip (-)"] < 0.0
+    for point in t["circle_points"]:
+        assert point["a_y (g)"] == pytest.approx(point["v^2/R (g)"], rel=0.01)
+        assert point["max distance from the circle (m)"] < 0.05
+    (circle,) = t["circle"]
+    at_zero = circle["road-wheel angle at 0 g, fitted (deg)"]
+    assert at_zero == pytest.approx(circle["Ackermann angle L/R (deg)"], abs=0.1)
+    cleat = {row["contact"]: row for row in t["cleat"]}
+    point, enveloped = cleat["point contact"], cleat["tandem-cam enveloping"]
+    assert point["peak road under the tire (mm)"] == pytest.approx(point["cleat height (mm)"])
+    assert enveloped["peak road under the tire (mm)"] < enveloped["cleat height (mm)"]
+    assert enveloped["road above 1 mm over (mm)"] > 2 * enveloped["cleat length (mm)"]
+    assert enveloped["peak tire load (N)"] < point["peak tire load (N)"]
+    (straight,) = t["straight"]
+    assert straight["max |lateral offset| (m)"] < 0.1

@@ -17,7 +17,7 @@ PAGE = RESULTS.with_suffix(".md")
 #: a number standing alone (not part of a word, a unit power like ^2, or a decimal's tail)
 NUMBER = re.compile(r"(?<![\w.^])\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
 #: names that hold digits but are no quantity
-NAMES = ("ISO 2631-1", "ISO 8608", "3-sigma", "-3 dB", "case 1")
+NAMES = ("ISO 2631-1", "ISO 8608", "ISO 3888-2", "3-sigma", "-3 dB", "case 1")
 
 
 def _numbers(text: str) -> list[float]:

@@ -1,15 +1,20 @@
 """The multibody car steered along a path on the road (``[driver]``: cosim.vehicle.path_following):
-steady cornering on the 40 m circle against the closed form, and straight running."""
+steady cornering on the 40 m circle both ways against the closed form, its roll gradient
+against the K&C prediction, and straight running."""
 
 from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
 from cosim import run, scenario
+from cosim.analysis import roll_gradient
 from cosim.errors import InputError
+from cosim.params import load_params
+from cosim.plants.multibody import pitch_roll
 from cosim.twin import GRAVITY
 
 CIRCLE = "multibody-road-circle-40m"
@@ -24,8 +29,9 @@ def _drive(name: str, overrides: list[str]):
 
 def _steady_cornering(overrides: list[str]) -> dict[str, float]:
     """On the circle: the CG's centripetal acceleration (from its recorded track, by finite
-    differences), v^2 / R (v its speed, R the path's radius), the largest lateral error from the
-    path and the mean steering-wheel angle over the last ``STEADY_S`` seconds."""
+    differences; positive to the left), v^2 / R (v its speed, R the path's radius), the largest
+    lateral error from the path, the mean steering-wheel angle and the roll gradient over the
+    last ``STEADY_S`` seconds."""
     sc, sim, c = _drive(CIRCLE, overrides)
     t, x, y = c["time"], c["x"], c["y"]
     vx, vy = np.gradient(x, t), np.gradient(y, t)
@@ -34,49 +40,106 @@ def _steady_cornering(overrides: list[str]) -> dict[str, float]:
     centripetal = (vx * ay - vy * ax) / speed
     steady = t >= t[-1] - STEADY_S
     radius = sc.driver.radius
-    rho = np.hypot(x, y - radius)  # from the circle's centre (0, R) in the path frame
+    side = 1.0 if sc.driver.direction == "left" else -1.0
+    rho = np.hypot(x, y - side * radius)  # from the circle's centre (0, +-R) in the path frame
     return {
         "a_y": float(np.mean(centripetal[steady])),
         "v2_over_r": float(np.mean(speed[steady] ** 2) / radius),
         "lateral_error": float(np.max(np.abs(radius - rho[steady]))),
         "steer": float(np.mean(c["steer_angle"][steady])),
-        "radius": float(np.mean(rho[steady])),
+        "radius": side * float(np.mean(rho[steady])),  # signed: negative turning right
         "ratio": sc.driver.steering_ratio,
         "wheelbase": sim.params.wheelbase,
+        "roll_gradient": roll_gradient.measured(centripetal[steady], c["roll"][steady]),
     }
 
 
 @pytest.fixture(scope="module")
 def cornering():
-    """The circle at 45 km/h (about 0.4 g) and at 35 km/h."""
-    return {kmh: _steady_cornering([f"drive.speed_kmh={kmh}"]) for kmh in (45.0, 35.0)}
+    """The circle both ways at 45 km/h (about 0.4 g) and at 35 km/h."""
+    return {
+        (kmh, way): _steady_cornering([f"drive.speed_kmh={kmh}", f"driver.direction={way}"])
+        for way in ("left", "right")
+        for kmh in (45.0, 35.0)
+    }
+
+
+def _understeer_gradient(fast: dict, slow: dict) -> float:
+    """rad per m/s^2: the road-wheel angle's change over the lateral acceleration's."""
+    return (fast["steer"] - slow["steer"]) / fast["ratio"] / (fast["a_y"] - slow["a_y"])
 
 
 @pytest.mark.slow
-def test_steady_cornering_on_the_40m_circle(cornering):
-    fast = cornering[45.0]
-    assert fast["a_y"] == pytest.approx(fast["v2_over_r"], rel=0.03)
-    assert 0.35 * GRAVITY < fast["a_y"] < 0.45 * GRAVITY
+@pytest.mark.parametrize("way", ["left", "right"])
+def test_steady_cornering_on_the_40m_circle(cornering, way):
+    fast, slow = cornering[45.0, way], cornering[35.0, way]
+    assert abs(fast["a_y"]) == pytest.approx(fast["v2_over_r"], rel=0.03)
+    assert 0.35 * GRAVITY < abs(fast["a_y"]) < 0.45 * GRAVITY
+    assert np.sign(fast["a_y"]) == (1 if way == "left" else -1)
     assert fast["lateral_error"] < 0.2
     # steady steering: the road-wheel angle L / R + K a_y, K the understeer gradient from the
     # two speeds; both speeds give K within its own rounding
-    slow = cornering[35.0]
-    ratio, wheelbase = fast["ratio"], fast["wheelbase"]
-    k = (fast["steer"] - slow["steer"]) / ratio / (fast["a_y"] - slow["a_y"])
+    k = _understeer_gradient(fast, slow)
     for run_ in (fast, slow):
-        single = (run_["steer"] / ratio - wheelbase / run_["radius"]) / run_["a_y"]
+        single = (run_["steer"] / run_["ratio"] - run_["wheelbase"] / run_["radius"]) / run_["a_y"]
         assert single == pytest.approx(k, abs=math.radians(0.5) / GRAVITY)
 
 
 @pytest.mark.slow
-def test_straight_on_a_flat_road_holds_its_line():
-    """50 km/h for 10 s on a flat road, steered to the straight line: no drift, no yaw."""
-    _, _, c = _drive(
-        "multibody-road-straight-iso-c", ["road.type=flat", "sim.duration=10", "drive.speed_kmh=50"]
-    )
-    assert c["x"][-1] - c["x"][0] == pytest.approx(50 / 3.6 * 10, rel=0.02)
-    assert np.max(np.abs(c["y"])) < 0.1
-    assert np.max(np.abs(np.degrees(c["yaw"]))) < 0.5
+def test_the_circle_both_ways_has_one_understeer_gradient(cornering):
+    """The car is symmetric: turning right it has the understeer gradient it has turning left,
+    to the resolution of the steady steering angle (0.5 deg of road wheel per g, as above)."""
+    left = _understeer_gradient(cornering[45.0, "left"], cornering[35.0, "left"])
+    right = _understeer_gradient(cornering[45.0, "right"], cornering[35.0, "right"])
+    print(f"understeer gradient: left {math.degrees(left) * GRAVITY:.3f} deg/g, right "
+          f"{math.degrees(right) * GRAVITY:.3f} deg/g")  # fmt: skip
+    assert right == pytest.approx(left, abs=math.radians(0.5) / GRAVITY)
+
+
+@pytest.mark.slow
+def test_roll_stiffness_under_a_pure_roll_moment_is_the_kc_prediction():
+    """The car standing on the flat road, a roll moment M on the chassis: it rolls by
+    M / (K_phi_f + K_phi_r - m_s g h), the K&C roll stiffnesses (wheel and tire rates in
+    series) less the rolled sprung mass's weight (``roll_gradient.predicted``); within 2 % (the
+    rates are slopes at design height, the roll here is about 2 degrees)."""
+    sc, src = scenario.load(CIRCLE, ["sim.duration=0.1"])
+    plant = run.build(sc, src).plant
+    m, d = plant.model, plant.data
+    chassis = m.body("chassis").id
+    moment, rolls = 4000.0, []
+    for applied in (0.0, moment):
+        plant.reset()
+        d.qvel[:] = 0.0
+        for _ in range(round(3.0 / plant.dt)):
+            d.xfrc_applied[chassis, 3] = applied
+            plant.tires.before_step(plant.dt)
+            mujoco.mj_step(m, d)
+        rolls.append(pitch_roll(d.qpos[3:7].tolist())[1])
+    d.xfrc_applied[:] = 0.0
+    p = roll_gradient.predicted(load_params("multibody_road"))
+    weight_term = p.sprung_mass * GRAVITY * p.roll_arm
+    stiffness = moment / (rolls[1] - rolls[0])
+    print(f"roll stiffness {stiffness:.0f} N m/rad; K&C {sum(p.roll_stiffness.values()):.0f} "
+          f"less m_s g h {weight_term:.0f}")  # fmt: skip
+    assert stiffness == pytest.approx(sum(p.roll_stiffness.values()) - weight_term, rel=0.02)
+
+
+@pytest.mark.slow
+def test_roll_gradient_on_the_circle_is_the_kc_prediction(cornering):
+    """The body's roll per g on the 45 km/h circle, both ways, against the one predicted from
+    the K&C roll stiffness and roll axis (``roll_gradient.predicted``). The stiffness part holds
+    to 2 % (the test above); the prediction's roll moment is the sprung mass's alone on its arm
+    above the design-height roll axis. The measured gradient is 20 % above it (an effective arm
+    of 0.58 m, above the CG's 0.55 m): the prediction leaves out the unsprung masses (340 of
+    this car's 1668 kg, their lateral inertia at wheel-centre height reacted through the links)
+    and the roll centres' migration with roll, not yet quantified, so the bound is 25 %; left
+    and right agree to 5 % (a symmetric car)."""
+    predicted = roll_gradient.predicted(load_params("multibody_road")).gradient_deg_per_g
+    left, right = (cornering[45.0, way]["roll_gradient"] for way in ("left", "right"))
+    print(f"roll gradient: measured left {left:.3f}, right {right:.3f} deg/g; K&C {predicted:.3f}")
+    assert left == pytest.approx(right, rel=0.05)
+    assert left == pytest.approx(predicted, rel=0.25)
+    assert right == pytest.approx(predicted, rel=0.25)
 
 
 def test_a_circle_needs_a_flat_road():

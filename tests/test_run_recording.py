@@ -6,6 +6,7 @@ import sys
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from rerun.chunk import RrdReader
 
 from cosim import replay as rp
 from cosim.cli import main
@@ -102,3 +103,39 @@ def test_road_mode_recording_draws_the_road(tmp_path):
     road = [e for e in entities if e.startswith("/multibody-passive-iso-c-50kmh/scene/road")]
     assert road, sorted(entities)[:10]
     assert "/multibody-passive-iso-c-50kmh/scene/bodies/chassis" in entities
+    vertices, bodies = _road_mesh_and_bodies(out / "recording.rrd", "multibody-passive-iso-c-50kmh")
+    assert _spans(vertices, bodies)
+    assert np.ptp(vertices[:, 2]) > 0.0  # the ISO C profile, not a plane
+
+
+def _road_mesh_and_bodies(path, root: str) -> tuple[np.ndarray, np.ndarray]:
+    """The logged road mesh's vertices (n, 3) and every body position of the car (m, 3)."""
+    entity = f"/{root}/scene/road/surface"
+    (vertices,) = [
+        np.array(chunk.to_record_batch().column("Mesh3D:vertex_positions").to_pylist()[0])
+        for chunk in RrdReader(path).stream()
+        if chunk.is_static and chunk.entity_path == entity
+    ]
+    poses = read_recording_series(path, "Transform3D:translation")
+    bodies = [p for e, (_, p) in poses.items() if e.startswith(f"/{root}/scene/bodies/")]
+    return vertices, np.concatenate(bodies)
+
+
+def _spans(vertices: np.ndarray, points: np.ndarray) -> bool:
+    """Every point's (x, y) lies within the mesh's extent in x and y."""
+    lo, hi = vertices[:, :2].min(axis=0), vertices[:, :2].max(axis=0)
+    return bool(np.all((points[:, :2] >= lo) & (points[:, :2] <= hi)))
+
+
+@pytest.mark.slow
+def test_the_road_under_a_circle_run_spans_the_car(tmp_path):
+    """On the 40 m circle the car leaves world x's strip (10 m to the left within 3 s): the road
+    mesh covers every body's position, and is the flat road (z = 0)."""
+    out = tmp_path / "circle"
+    args = ["run", "multibody-road-circle-40m", "--out", str(out), "--quiet",
+            "--set", "sim.duration=3"]  # fmt: skip
+    assert main(args) == 0
+    vertices, bodies = _road_mesh_and_bodies(out / "recording.rrd", "multibody-road-circle-40m")
+    assert bodies[:, 1].max() > 5.0  # well off the strip y = +-track/2 along world x
+    assert _spans(vertices, bodies)
+    assert not vertices[:, 2].any()

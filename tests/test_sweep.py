@@ -434,7 +434,9 @@ def test_a_signal_cancels_the_rest_keeps_the_results_and_resume_finishes(
         handler = signal.getsignal(signum)
 
         def signal_after_a_new_row(signum=signum, before=before):
-            deadline = time.monotonic() + 30
+            # waits as long as a loaded machine needs for the first row: if it gave up first,
+            # the sweep would run to the end and the test fail for the wrong reason
+            deadline = time.monotonic() + 600
             while time.monotonic() < deadline:
                 if results.exists() and len(read_results(results)[0]) > before:
                     os.kill(os.getpid(), signum)

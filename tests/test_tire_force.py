@@ -14,7 +14,7 @@ from cosim import run, scenario
 from cosim.errors import InputError
 from cosim.params import load_params
 from cosim.paths import params_dir
-from cosim.vehicle import assembly, tire_force
+from cosim.vehicle import assembly, passive_callbacks, tire_force
 from cosim.vehicle.geometry import CORNERS, axle
 from cosim.vehicle.magic_formula import SlipRelaxation, forces_reference
 
@@ -35,34 +35,13 @@ def params_file(tmp: Path, tire_lines: str) -> Path:
 MF_LINES = 'model = "magic_formula"\nproperty_file = "tire_235_60r16"\n'
 
 
+BRAKING = "multibody-road-braking-80kmh"  # 80 -> 0 km/h at 4.44 m/s^2 on a flat road
+
+
 def braking_sim(tmp: Path, tire_lines: str = MF_LINES, duration: float = 7.0):
-    path = tmp / "braking.toml"
-    path.write_text(
-        f"""description = "braking from 80 km/h at 4.44 m/s^2 on a flat road"
-[vehicle]
-model = "multibody"
-params = "{params_file(tmp, tire_lines).name}"
-test_mode = "road"
-[road]
-type = "flat"
-[drive]
-from_kmh = 80.0
-to_kmh = 0.0
-decel_duration = 5.0
-[controller]
-type = "passive"
-[actuator]
-type = "ideal"
-[sim]
-engine = "mujoco"
-duration = {duration}
-timestep = 0.0005
-exchange_interval = 0.001
-integrator = "implicitfast"
-"""
-    )
-    scen, source = scenario.load(str(path), [])
-    return run.build(scen, source)
+    """The built-in braking scenario on the car of ``params_file(tmp, tire_lines)``."""
+    overrides = [f"vehicle.params={params_file(tmp, tire_lines)}", f"sim.duration={duration}"]
+    return run.build(*scenario.load(BRAKING, overrides))
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +51,8 @@ def mf_sim(tmp_path_factory):
 
 def tire_inputs(sim):
     """Per tire, written here from the module docstring with numpy: (x_W, y_W, contact, gamma,
-    Fz, Vx, Vy, Omega, Rl)."""
+    Fz, Vx, Vy, Omega, Rl); the road under the tire is the element's ``road`` row (height,
+    rate, slope)."""
     plant = sim.plant
     m, d = plant.model, plant.data
     wheels = plant._wheel_bodies
@@ -86,12 +66,17 @@ def tire_inputs(sim):
         y_dir = np.cross(n, x_dir)
         r = n - y_w[2] * y_w
         r /= np.linalg.norm(r)
-        pad = m.body_mocapid[m.body(f"pad_{c}").id]
-        rl = (p[2] - (d.mocap_pos[pad, 2] + plant._half_z)) / r[2]
+        height, rate, slope = plant.tires.road[i]
+        rl = (p[2] - height) / r[2]
         contact = p - rl * r
-        fz = max(sim.params[f"tire_rate_{axle(c)}"] * (plant.spec.tire_radius - rl), 0.0)
         v = np.zeros(6)  # (angular, linear) at the wheel centre (the body's origin), world axes
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, v, 0)
+        delta, delta_dot = plant.spec.tire_radius - rl, (rate + slope * v[3] - v[5]) / r[2]
+        k, damping = (
+            sim.params[f"tire_rate_{axle(c)}"],
+            sim.params.tables["multibody"]["tire"]["damping"],
+        )
+        fz = max(k * delta + damping * delta_dot, 0.0) if delta > 0 else 0.0
         vx, vy = v[3:] @ x_dir, v[3:] @ y_dir
         omega = d.qvel[plant._spin_dofs[i]]
         rows.append((x_dir, y_dir, contact, math.asin(y_w[2]), fz, vx, vy, omega, rl))
@@ -99,21 +84,25 @@ def tire_inputs(sim):
 
 
 def test_callback_forces_are_the_reference_formula_through_mj_applyft(mf_sim):
-    """On a state with side slip, yaw and given relaxed slips, the callback's addition to
-    ``qfrc_passive`` equals ``forces_reference`` per tire applied at its contact point with
-    ``mj_applyFT`` (force at the contact, ``My`` about y_W), to 1e-9 of the largest force."""
+    """On a state with side slip, yaw, heave and given relaxed slips, the callback's addition to
+    ``qfrc_passive`` equals ``forces_reference`` per tire and the vertical force applied at its
+    contact point with ``mj_applyFT`` (force at the contact, ``My`` about y_W), to 1e-9 of the
+    largest force."""
     plant = mf_sim.plant
     m, d, tires = plant.model, plant.data, plant.tires
     plant.reset()
     d.qvel[1] += 0.8  # side slip
     d.qvel[5] += 0.3  # yaw rate
+    d.qvel[2] -= 0.2  # heave: the tires' damping acts
     tires.slips[:] = [[0.04, 0.02], [-0.03, -0.015], [0.08, 0.01], [-0.12, 0.03]]
-    tire_force.install(None)
+    bare = mujoco.MjData(m)  # the same state, without the element
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.zeros(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+    mujoco.mj_setState(m, bare, state, spec)
+    mujoco.mj_forward(m, bare)
     mujoco.mj_forward(m, d)
-    base = d.qfrc_passive.copy()
-    tire_force.install(tires)
-    mujoco.mj_forward(m, d)
-    got = d.qfrc_passive - base
+    got = d.qfrc_passive - bare.qfrc_passive
 
     want = np.zeros(m.nv)
     c = tires.coefficients
@@ -121,7 +110,7 @@ def test_callback_forces_are_the_reference_formula_through_mj_applyft(mf_sim):
         kappa, alpha = tires.slips[i]
         mirrored = CORNERS[i].endswith("r") != (c.side == "right")
         fx, fy, my = forces_reference(c, kappa, alpha, gamma, fz, vx, mirrored)
-        force, torque = fx * x_dir + fy * y_dir, my * y_dir
+        force, torque = fx * x_dir + fy * y_dir + [0.0, 0.0, fz], my * y_dir
         mujoco.mj_applyFT(m, d, force, torque, contact, plant._wheel_bodies[i], want)
     scale = np.max(np.abs(want))
     assert scale > 500.0  # the state has real tire forces
@@ -130,20 +119,19 @@ def test_callback_forces_are_the_reference_formula_through_mj_applyft(mf_sim):
 
 def test_callback_leaves_any_other_mjdata_alone(mf_sim):
     """MuJoCo's passive callback is global: for another ``MjData`` (here of the same model, in
-    the same state) it adds nothing, to the bit."""
+    the same state) the element adds nothing, to the bit."""
     plant = mf_sim.plant
     m = plant.model
     plant.reset()
     other = mujoco.MjData(m)
     other.qpos[:], other.qvel[:], other.mocap_pos[:] = plant.data.qpos, plant.data.qvel, 0.0
-    tire_force.install(None)
     mujoco.mj_forward(m, other)
-    bare = other.qfrc_passive.copy()
-    tire_force.install(plant.tires)
-    mujoco.mj_forward(m, other)
-    assert np.array_equal(other.qfrc_passive, bare)
+    with_callback = other.qfrc_passive.copy()
+    with passive_callbacks.suspended():
+        mujoco.mj_forward(m, other)
+    assert np.array_equal(other.qfrc_passive, with_callback)
     mujoco.mj_forward(m, plant.data)  # and acts on its own
-    assert np.abs(plant.data.qfrc_passive - bare).max() > 1.0
+    assert np.abs(plant.data.qfrc_passive - other.qfrc_passive).max() > 1.0
 
 
 def test_relaxation_is_slip_relaxation(mf_sim):
@@ -158,7 +146,6 @@ def test_relaxation_is_slip_relaxation(mf_sim):
     tires.slips[:] = [[0.01, 0.0], [0.0, -0.02], [0.03, 0.01], [-0.01, 0.0]]
     reference = SlipRelaxation(tires.coefficients, 4)
     reference.kappa[:], reference.alpha[:] = tires.slips[:, 0], tires.slips[:, 1]
-    tire_force.install(tires)
     mujoco.mj_forward(m, d)
     rows = tire_inputs(mf_sim)
     gamma, fz, vx, vy, omega, rl = (np.array([r[k] for r in rows]) for k in range(3, 9))
@@ -190,19 +177,17 @@ def test_tire_model_keys(tmp_path):
         assert err.value.field == field and str(params.path) in str(err.value)
 
 
-def test_the_road_tire_contact_is_vertical_only(mf_sim):
-    model = mf_sim.plant.model
-    pairs = [model.pair_dim[i] for i in range(model.npair)]
-    assert pairs == [1, 1, 1, 1]
+def test_the_magic_formula_tire_has_no_contact(mf_sim):
+    assert mf_sim.plant.model.npair == 0
 
 
 @pytest.mark.slow
-def test_braking_from_80_kmh(tmp_path):
-    """Braking 80 -> 0 km/h at 4.44 m/s^2 on a flat road: the tires stay far below their
-    friction limit (slip ratio < 0.1), the car follows the demand (mean deceleration within
-    3 %, stopping distance within 3 % of v0^2/(2a)) and the front axle gains m*a*h/L (within
-    10 %, h the whole car's CoM height, from the tire loads)."""
-    sim = braking_sim(tmp_path)
+def test_braking_from_80_kmh():
+    """The built-in braking scenario, 80 -> 0 km/h at 4.44 m/s^2 on a flat road: the tires stay
+    far below their friction limit (slip ratio < 0.1), the car follows the demand (mean
+    deceleration within 3 %, stopping distance within 3 % of v0^2/(2a)) and the front axle
+    gains m*a*h/L (within 10 %, h the whole car's CoM height, from the tire loads)."""
+    sim = run.build(*scenario.load(BRAKING, []))
     plant = sim.plant
     plant.reset()
     m, d = plant.model, plant.data

@@ -70,21 +70,28 @@ def plot_frf(curves: dict, out_dir: Path) -> str:
     return "frf.png"
 
 
-def plot_amplitudes(rows: list[dict], out_dir: Path) -> str:
-    a = [r["amplitude"] for r in rows]
-    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
-    ax.loglog(
-        a, [r["heave_acc_rel_rms_error"] for r in rows], "o-", label="heave_acc rel RMS error"
-    )
-    ax.set_xlabel("road amplitude factor")
-    ax.set_ylabel("rel RMS error")
-    ax.grid(True, which="both")
-    right = ax.twinx()
-    right.plot(
-        a, [r["min_tire_load_ratio"] for r in rows], "s--", color="C1", label="min tire-load ratio"
-    )
-    right.set_ylabel("min (static + dynamic)/static tire load")
-    fig.legend(loc="upper left")
+def plot_amplitudes(sweep: dict, out_dir: Path) -> str:
+    """Per family (ISO class, bump height) each signal's relative RMS error against the twin
+    (body signals solid, travels dashed, tire loads dotted), the departure threshold black."""
+    families = list(sweep["departures"])
+    fig, axes = plt.subplots(
+        1, len(families), figsize=(6 * len(families), 4.5), constrained_layout=True,
+        squeeze=False,
+    )  # fmt: skip
+    for ax, family in zip(axes.flat, families, strict=True):
+        cases = [c for c in sweep["cases"] if c["family"] == family]
+        x = range(len(cases))
+        for name in sweep["signals"]:
+            kind = name.split("_")[0]
+            style = {"susp": "--", "tire": ":"}.get(kind, "-")
+            ax.semilogy(x, [c["rel_rms_error"].get(name, float("nan")) for c in cases],
+                        "o" + style, label=name, lw=1.0, ms=3)  # fmt: skip
+        ax.axhline(sweep["threshold"], color="k", ls="--", lw=0.8)
+        ax.set_xticks(list(x), [c["label"] for c in cases])
+        ax.set_xlabel({"iso8608": "ISO 8608 class", "bump": "bump height"}[family])
+        ax.set_ylabel("rel RMS error vs twin")
+        ax.grid(True, which="both")
+    axes.flat[0].legend(fontsize=7, ncol=2)
     fig.savefig(out_dir / "amplitude_sweep.png", dpi=90)
     plt.close(fig)
     return "amplitude_sweep.png"

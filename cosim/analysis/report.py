@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cosim.analysis.amplitude_sweep import cause_text
 from cosim.analysis.frequency_response import pattern_of
 from cosim.analysis.lqr_comparison import DRIFT_RATE
 
@@ -154,23 +155,13 @@ def report_markdown(r: dict) -> str:
         lines += ["", "K&C from `cosim.kinematics.run_kinematics` (files under `kinematics/`)."]
     if "lqr" in r:
         lines += lqr_report(r["lqr"], r["model"])
-    if "amplitudes" in r:
+    if "amplitude_sweep" in r:
         lines += [
             "",
-            "## Amplitude sweep",
+            *sweep_markdown(r["amplitude_sweep"]),
             "",
-            "Road and road rate scaled by each factor (four-post rig inputs, same controller).",
-            "",
+            "![amplitude sweep](amplitude_sweep.png)",
         ]
-        lines += _table(
-            ["factor", "heave_acc rel RMS error", "correlation", "min tire-load ratio"],
-            [
-                [f"{a['amplitude']:g}", _g(a["heave_acc_rel_rms_error"])]
-                + [_g(a["heave_acc_correlation"], 6), _g(a["min_tire_load_ratio"], 3)]
-                for a in r["amplitudes"]
-            ],
-        )
-        lines += ["", "![amplitude sweep](amplitude_sweep.png)"]
     lines += ["", "## Findings", "", *[f"- {s}" for s in findings(r)], ""]
     return "\n".join(lines)
 
@@ -353,23 +344,77 @@ def findings(r: dict) -> list[str]:
             f"RMS against passive: twin-designed {_pct(runs['twin']['heave_acc_rms'] / base - 1)}"
             f", MuJoCo-designed {_pct(runs['mujoco']['heave_acc_rms'] / base - 1)}."
         )
-    if "amplitudes" in r:
-        rows = r["amplitudes"]
-        lift = [a["amplitude"] for a in rows if a["min_tire_load_ratio"] <= 1e-3]
-        first, last = rows[0], rows[-1]
-        sentence = (
-            f"Amplitude sweep: heave_acc rel RMS error {first['heave_acc_rel_rms_error']:.3g} at "
-            f"x{first['amplitude']:g}, {last['heave_acc_rel_rms_error']:.3g} at "
-            f"x{last['amplitude']:g}; "
-        )
-        if r["model"] == "multibody":
-            sentence += f"a tire lifts off from x{min(lift):g}." if lift else "no tire lifts off."
-        else:
-            sentence += (
-                f"the dynamic tire load reaches -static from x{min(lift):g}, " if lift else ""
-            ) + (
-                "but the lumped tire is a tendon that pulls as well as pushes (the tire-load ratio "
-                "goes negative instead of lifting off), so the lumped model stays linear."
-            )
-        out.append(sentence)
+    if "amplitude_sweep" in r:
+        out.append(sweep_finding(r["amplitude_sweep"]))
     return out
+
+
+_FAMILY = {"iso8608": "ISO 8608 class", "bump": "bump height"}
+
+
+def sweep_markdown(sweep: dict) -> list[str]:
+    """The amplitude sweep's section (also ``amplitude_sweep.md``): where each signal departs
+    from the twin and why, then every case."""
+    limit = sweep["threshold"]
+    cases = sweep["cases"]
+    lines = [
+        "## Amplitude sweep",
+        "",
+        f"Each case {sweep['duration_s']:g} s on the four-post rig at the scenario's speed, MuJoCo "
+        "and twin with the same controller; relative RMS error (MuJoCo minus twin, over the "
+        "twin's RMS) over the case's metrics window. ISO 8608 classes A-E (same seed, each "
+        f"class's mean roughness) and a {sweep['bump_length_m']:g} m one-minus-cosine "
+        "bump of each height. Causes from the MuJoCo run, in the order they first fire: stop "
+        "engaged (strut beyond a stop's clearance), tire lift-off (a tire load <= 0 N), damper "
+        "knee (strut speed beyond the damper table's first segment), valve saturation (a valve "
+        "at its limit > 1 % of the time), kinematic nonlinearity (travel where the motion ratio "
+        "is > 5 % off its design value).",
+        "",
+        f"Where each signal first passes {limit:.0%} relative RMS error:",
+        "",
+    ]
+    families = list(sweep["departures"])
+    rows = []
+    for name in sweep["signals"]:
+        row = [name]
+        for family in families:
+            d = sweep["departures"][family][name]
+            row += (
+                [f"{d['case']} ({d['rel_rms_error']:.3g})", cause_text(d["causes"])]
+                if d
+                else ["not within the sweep", ""]
+            )
+        rows.append(row)
+    header = ["signal"]
+    for family in families:
+        header += [f"{_FAMILY[family]} (error)", "cause"]
+    lines += _table(header, rows)
+    lines += ["", "Every case:", ""]
+    lines += _table(
+        ["road", "road RMS / peak (mm)", *sweep["signals"], "causes"],
+        [
+            [f"{_FAMILY[c['family']]} {c['label']}",
+             f"{c['road_rms_m'] * 1e3:.3g} / {c['road_peak_m'] * 1e3:.3g}"]
+            + [_g(c["rel_rms_error"].get(s), 3) for s in sweep["signals"]]
+            + [cause_text(c["causes"])]
+            for c in cases
+        ],
+    )  # fmt: skip
+    return lines
+
+
+def sweep_finding(sweep: dict) -> str:
+    """One sentence on where ``heave_acc`` departs in each family, and why."""
+    parts = []
+    for family, signals in sweep["departures"].items():
+        d = signals.get("heave_acc")
+        parts.append(
+            f"{_FAMILY[family]} {d['case']} ({d['rel_rms_error']:.3g}; {cause_text(d['causes'])})"
+            if d
+            else f"no {_FAMILY[family]} of the sweep"
+        )
+    return (
+        f"Amplitude sweep: heave_acc first passes {sweep['threshold']:.0%} relative RMS error at "
+        + " and at ".join(parts)
+        + "."
+    )

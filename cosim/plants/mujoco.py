@@ -105,8 +105,8 @@ class MujocoPlant:
         self._ctrl = self.data.ctrl[:n]  # views of the suspension actuators' entries
         self._velocity = self.data.actuator_velocity[:n]
         self._opt = model.opt
-        self._commands = [0.0] * n
-        self._forces = [0.0] * n  # each actuator's force over the next physics step
+        self._commands = np.zeros(n)  # the held commands
+        self._forces = np.zeros(n)  # each actuator's force over the next physics step
         self._changed = False  # a new command changed a feedthrough force after the forward pass
         self._n_steps = len(inputs.time)
         self._fresh = False
@@ -119,7 +119,7 @@ class MujocoPlant:
         mujoco.mj_resetData(self.model, self.data)
         self._set_state_static()
         self.actuator.reset()
-        self._commands = [0.0] * self.actuator.channels
+        self._commands[:] = 0.0
         self._forces = self.actuator.output(self._commands)
         self._changed = False
         self.step_index = 0
@@ -131,11 +131,15 @@ class MujocoPlant:
         self._n_poses = 0
 
     def apply(self, commands: list[float]) -> None:
-        self._commands = commands
+        self._hold(commands)
         if self._feedthrough:
-            forces = self.actuator.output(commands)
-            self._changed = forces != self._forces
+            forces = self.actuator.output(self._commands)
+            self._changed = forces.tolist() != self._forces.tolist()  # few values: lists are faster
             self._forces = forces
+
+    def _hold(self, commands: list[float]) -> None:
+        """Keep ``commands`` as the actuators' commands until the next ``apply``."""
+        self._commands[:] = commands
 
     def measure(self, out: np.ndarray) -> None:
         if not self._fresh:
@@ -173,11 +177,11 @@ class MujocoPlant:
         return self._live
 
     @property
-    def actuator_forces(self) -> list[float]:
+    def actuator_forces(self) -> np.ndarray:
         """Each actuator's force (N, along its own axis) over the next physics step."""
         return self._forces
 
-    def step_actuators(self, rel_vel: list[float]) -> None:
+    def step_actuators(self, rel_vel) -> None:
         """The actuators' update over the physics step just taken, with the held commands and
         the strut extension rates ``rel_vel`` at the step's start; the returned forces act over
         the next step (for an ideal actuator: its held commands)."""
@@ -185,8 +189,9 @@ class MujocoPlant:
 
     # -- fast path: the physics steps of one interval --------------------------------------
     def advance(self, n_steps: int) -> None:
-        """``advance_reference`` with the attribute lookups hoisted out of the step loop and the
-        sensors disabled while stepping (only ``measure`` reads them)."""
+        """``advance_reference`` with the attribute lookups hoisted out of the step loop, the
+        sensors disabled while stepping (only ``measure`` reads them) and the strut velocities
+        handed to the actuators as the view of ``data.actuator_velocity`` (no copy)."""
         m, d, opt, dt = self.model, self.data, self._opt, self.dt
         set_inputs, ctrl, velocity = self._set_inputs, self._ctrl, self._velocity
         actuate = self.actuator.step if self._live else None  # as step_actuators
@@ -208,7 +213,7 @@ class MujocoPlant:
                         ctrl[:] = self._forces
                     mujoco.mj_step(m, d)
                 if actuate:
-                    self._forces = actuate(dt, self._commands, velocity.tolist())
+                    self._forces = actuate(dt, self._commands, velocity)
                 self.step_index += 1
         finally:
             opt.disableflags = flags

@@ -3,27 +3,33 @@ Plant (stepping, command hold and divergence checks: ``cosim.plants.mujoco.Mujoc
 
 Parts it composes: ``cosim.vehicle.assembly`` (the MJCF and its calibration), ``cosim.vehicle.rig``
 (the pads: four-/seven-post rig, or the road patches under the tires), ``cosim.vehicle.driver``
-(the speed-following driver on the road, called each physics step), ``cosim.vehicle.tire_force``
-(the Magic Formula tires on the road, when the parameter set chooses them: its relaxed slips are
-stepped before each physics step), ``cosim.vehicle.strut`` (the motion-ratio table between strut
-and wheel-centre forces), ``cosim.vehicle.path_following`` (with ``path_driver``: the steering
-driver on a reference path, called each physics step before the speed driver, which then follows
-the CG's speed along its yaw instead of its world-x speed). ``lockstep_group`` steps many of these
-plants in one ``mujoco.batch.Batch`` (``cosim.plants.multibody_batch``).
+(the speed-following driver on the road, called each physics step: its brake torques to the
+motors ``brake_c``, its axle drive torques to ``cosim.vehicle.driveline``),
+``cosim.vehicle.tire_force`` (the Magic Formula tires on the rig and the road, when the parameter
+set chooses them: the road under each tire is written into it and its relaxed slips are stepped
+before each physics step), ``cosim.vehicle.strut`` (the
+motion-ratio table between strut and wheel-centre forces), ``cosim.vehicle.path_following``
+(with ``path_driver``: the steering driver on a reference path, called each physics step before
+the speed driver, which then follows the CG's speed along its yaw instead of its world-x speed).
+``lockstep_group`` steps many of these plants in one ``mujoco.batch.Batch``
+(``cosim.plants.multibody_batch``).
 
-Static equilibrium: the generator sets the strut preloads for design height; the plant then
-settles the car on level ground (every pad at 0) before t = 0 (``SETTLE_S``) and takes that
-state as the reference of every measurement and as the start of every run (roads fade in from 0:
-``roads.FadedRoad``). Measurements (world frame, deviations from it): heave/pitch/roll of the CG
-(pitch about +y, nose down positive, and roll about +x, right side down positive, from
-``cg_quat``; rates and accelerations from ``cg_angvel``/``cg_angacc``; ``heave_acc`` =
-``cg_linacc`` z minus gravity); ``susp_travel_c`` = height of the chassis point at the design
-wheel centre above the wheel centre (wheel-centre travel, extension positive); ``wheel_c`` the
-wheel-centre height; ``tire_load_c`` the touch force; ``road_c`` the road height under the tire
-(the pad's top face); ``act_force_c`` the actuator force at the wheel centre and
-``strut_vel_c`` the strut's extension rate (``_to_wheel``). Following a path, also
-``steer_angle`` (the steering-wheel angle the driver sets, rad, positive left) and the CG's
-``x``, ``y`` (m) and ``yaw`` (rad, continuous) in the path frame (``path_following``).
+Static equilibrium: the generator sets the strut preloads for design height; the plant then settles
+the car on level ground (every pad at 0) before t = 0 (``SETTLE_S``) and takes that state as the
+reference of every measurement and as the start of every run (roads fade in from 0:
+``roads.FadedRoad``). The Magic Formula tires settle on their vertical force alone (their horizontal
+forces switched off, ``tire_force``): the run starts with zero relaxed slips, so the settled state
+must be one in which the tires carry no horizontal force. Measurements (world frame, deviations from
+it): heave/pitch/roll of the CG (pitch about +y, nose down positive, and roll about +x, right side
+down positive, from ``cg_quat``; rates and accelerations from ``cg_angvel``/``cg_angacc``;
+``heave_acc`` = ``cg_linacc`` z minus gravity); ``susp_travel_c`` = height of the chassis point at
+the design wheel centre above the wheel centre (wheel-centre travel, extension positive);
+``wheel_c`` the wheel-centre height; ``tire_load_c`` the touch force (the Magic Formula tire: the
+element's vertical force, in ``finish_measurement``); ``road_c`` the road height under the tire (the
+pad's top face); ``act_force_c`` the actuator force at the wheel centre and ``strut_vel_c`` the
+strut's extension rate (``_to_wheel``). Following a path, also ``steer_angle`` (the steering-wheel
+angle the driver sets, rad, positive left) and the CG's ``x``, ``y`` (m) and ``yaw`` (rad,
+continuous) in the path frame (``path_following``).
 
 Fast paths: ``_measure`` (one matrix product over ``sensordata``) beside ``measure_reference``
 (each measurement from its named sensors), and ``strut.MotionRatios`` beside
@@ -50,7 +56,8 @@ from cosim.plants.mujoco import (
     check_channels,
 )
 from cosim.twin import GRAVITY
-from cosim.vehicle import assembly, rig, strut, tire_force
+from cosim.vehicle import assembly, rig, strut, strut_elements, tire_force
+from cosim.vehicle.driveline import Driveline
 from cosim.vehicle.driver import SpeedDriver
 from cosim.vehicle.geometry import CORNERS, axle
 from cosim.vehicle.linkage import equality_rows
@@ -84,10 +91,14 @@ _CORNER_ROWS = [
 ]
 
 
-def _rows() -> list[tuple[str, list[tuple[str, int, int]], bool]]:
+def _rows(contact_tire: bool) -> list[tuple[str, list[tuple[str, int, int]], bool]]:
+    """The map's rows; without the contact tire ``tire_load_<c>`` has no sensor terms (the
+    plant sets it from the tire element)."""
     rows = list(_BODY_ROWS)
     for c in CORNERS:
         for name, terms, is_position in _CORNER_ROWS:
+            if not contact_tire and name.startswith("tire_load"):
+                terms = []
             sensors = [(s.format(c=c), comp, sign) for s, comp, sign in terms]
             rows.append((name.format(c=c), sensors, is_position))
     return rows
@@ -151,7 +162,7 @@ class MultibodyPlant(MujocoPlant):
                 raise ValueError("a path driver needs test_mode 'road'")
             names += ["steer_angle", "x", "y", "yaw"]
         self.measurement_names = tuple(names)
-        self._build_measurement_map(_rows())
+        self._build_measurement_map(_rows(spec.tire_coefficients is None))
         self._build_wheel_map(spec, actuator)
         self._half_z = spec.pad_half_size[2]
         self._pad_z = self.data.mocap_pos[:, 2]  # a view: writes move the pads
@@ -159,7 +170,7 @@ class MultibodyPlant(MujocoPlant):
         self._wheel_bodies = [
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{c}") for c in CORNERS
         ]
-        self.rig = self.driver = self.road_pads = None
+        self.rig = self.driver = self.road_pads = self.driveline = None
         #: the steering driver on the road (``path_following``), None: straight ahead, unsteered
         self.path_follower: PathFollower | None = None
         if path_driver is not None:
@@ -167,11 +178,23 @@ class MultibodyPlant(MujocoPlant):
                 path_driver, model, self.data, wheelbase=params.wheelbase, file=params.path
             )
             self._i_steer = names.index("steer_angle")
-        #: the Magic Formula tires' force element (``tire_force``) in road mode, None: the contact
+        self._spin_dofs = [
+            int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"spin_{c}")])
+            for c in CORNERS
+        ]
+        #: the Magic Formula tires' force element (``tire_force``), None: the contact tire
         self.tires: tire_force.MagicFormulaTires | None = None
+        self._tire_load_index = [names.index(f"tire_load_{c}") for c in CORNERS]
+        if spec.tire_coefficients is not None:
+            self._setup_tires(params)
+        tire_road = None if self.tires is None else self.tires.road
         if test_mode == "rig":
             chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
-            self.rig = rig.PostRig(self.data, inputs, self._half_z, chassis, self.dt)
+            self.rig = rig.PostRig(self.data, inputs, self._half_z, chassis, self.dt, tire_road)
+        #: the struts' stops, damper tables and anti-roll bars (``strut_elements``), None: none
+        self.strut_elements = strut_elements.for_car(
+            params, model, self.data, {c: spec.struts[c].motion_ratio for c in CORNERS}
+        )
         self._settle()
         if test_mode == "road":
             self._setup_road(params, road, speed_profile)
@@ -180,7 +203,7 @@ class MultibodyPlant(MujocoPlant):
     # -- static equilibrium and measurement reference -------------------------------------
     def reset(self) -> None:
         super().reset()
-        self._strut_per_wheel = list(self._design_strut_per_wheel)
+        self._strut_per_wheel[:] = self._design_strut_per_wheel
 
     def _set_pads_flat(self, height: float) -> None:
         self._pad_z[:] = height - self._half_z
@@ -189,8 +212,11 @@ class MultibodyPlant(MujocoPlant):
         """Static equilibrium on level ground (every pad at height 0): the state every run
         starts from (the road fades in from 0, ``roads.FadedRoad``) and the reference of every
         measurement."""
-        m, d = self.model, self.data
+        m, d, tires = self.model, self.data, self.tires
         self._set_pads_flat(0.0)
+        if tires is not None:  # on the vertical force alone (module docstring)
+            tires.road[:] = 0.0
+            tires.horizontal[0] = 0.0
         damping = m.dof_damping[:6].copy()
         for seconds, (lin, ang) in zip(SETTLE_S, (SETTLE_DAMPING, (0.0, 0.0)), strict=True):
             m.dof_damping[:3] = damping[:3] + lin
@@ -209,9 +235,13 @@ class MultibodyPlant(MujocoPlant):
         # the first contact row: fixed without joint or tendon limits and friction loss
         fixed = not (m.jnt_limited.any() or m.tendon_limited.any() or d.nf)
         self._contact_row = d.ne if fixed else None
-        self.static_tire_load = {
-            c: float(d.sensordata[self._sensor(f"tire_force_{c}")]) for c in CORNERS
-        }
+        if tires is None:
+            loads = [float(d.sensordata[self._sensor(f"tire_force_{c}")]) for c in CORNERS]
+        else:
+            tires.horizontal[0] = 1.0
+            loads = tires.held[:, tire_force.HELD.index("fz")].tolist()
+        self.static_tire_load = dict(zip(CORNERS, loads, strict=True))
+        self._static_loads = np.array(loads)
         self._static_sensordata = d.sensordata.copy()
         raw = self._weights @ d.sensordata
         self._offset = np.where(self._is_position, raw, 0.0)
@@ -222,14 +252,14 @@ class MultibodyPlant(MujocoPlant):
         d = self.data
         d.qpos[:] = self._static_qpos
         d.qvel[:] = 0.0
+        if self.tires is not None:
+            self.tires.reset()
         if self.driver is not None:
             v0 = self.driver.v_ref[0]
             d.qvel[0] = v0
             for dof in self._spin_dofs:
                 d.qvel[dof] = v0 / self._rolling_radius
             self.driver.reset()
-            if self.tires is not None:
-                self.tires.reset()
             if self.path_follower is not None:
                 self.path_follower.reset()
             self._set_pads_flat(0.0)
@@ -262,13 +292,10 @@ class MultibodyPlant(MujocoPlant):
         names = self.measurement_names
         self._tables = [spec.struts[c].motion_ratio_table for c in CORNERS]
         self._ratios = strut.MotionRatios(self._tables)
-        self._travel_index = [names.index(f"susp_travel_{c}") for c in CORNERS]
-        forces = [names.index(f"act_force_{c}") for c in CORNERS]
-        if forces != list(range(forces[0], forces[0] + len(forces))):
-            raise ValueError("the act_force measurements are not contiguous")
-        self._force_slice = slice(forces[0], forces[0] + len(forces))
+        self._travel_index = np.array([names.index(f"susp_travel_{c}") for c in CORNERS])
+        self._force_index = np.array([names.index(f"act_force_{c}") for c in CORNERS])
         self._design_strut_per_wheel = [1.0 / ratio for ratio in self._ratios.design]
-        self._strut_per_wheel = list(self._design_strut_per_wheel)
+        self._strut_per_wheel = np.array(self._design_strut_per_wheel)
         self._converts_demands = actuator.force_commands and not actuator.inert
 
     # -- the force path between wheel and strut -------------------------------------------
@@ -276,7 +303,7 @@ class MultibodyPlant(MujocoPlant):
     def strut_per_wheel(self) -> list[float]:
         """Strut force per unit force at the wheel centre (1/motion ratio) of each corner at the
         last measured travel: what ``apply`` multiplies force demands by."""
-        return list(self._strut_per_wheel)
+        return self._strut_per_wheel.tolist()
 
     def _to_wheel(self, out: np.ndarray) -> None:
         """The wheel side of the force path. ``act_demand_<c>`` is a force at the wheel centre
@@ -287,15 +314,14 @@ class MultibodyPlant(MujocoPlant):
         strut forces (demand / MR). Without an actuator there is neither."""
         if not self._live:
             return
-        ratios = self._ratios.at(out.take(self._travel_index).tolist())
-        out[self._force_slice] *= ratios
-        self._strut_per_wheel = [1.0 / ratio for ratio in ratios]
+        self._ratios.to_wheel(out, self._travel_index, self._force_index, self._strut_per_wheel)
 
-    def apply(self, commands: list[float]) -> None:
+    def _hold(self, commands: list[float]) -> None:
+        """The held commands; force demands at the wheel centre become strut forces."""
         if self._converts_demands:
-            per_wheel = self._strut_per_wheel
-            commands = [d * g for d, g in zip(commands, per_wheel, strict=True)]
-        super().apply(commands)
+            np.multiply(commands, self._strut_per_wheel, out=self._commands)
+        else:
+            super()._hold(commands)
 
     # -- fast path: the measurements from sensordata ----------------------------------------
     def _pitch_roll(self, sensordata: np.ndarray) -> tuple[float, float]:
@@ -317,6 +343,9 @@ class MultibodyPlant(MujocoPlant):
         pitch, roll = self._pitch_roll(sensordata)
         out[self._i_pitch] = pitch - self._static_angles[0]
         out[self._i_roll] = roll - self._static_angles[1]
+        if self.tires is not None:
+            loads = self.tires.held[:, tire_force.HELD.index("fz")]
+            out[self._tire_load_index] = loads - self._static_loads
         self._to_wheel(out)
         if self.path_follower is not None:
             i, follower = self._i_steer, self.path_follower
@@ -344,6 +373,10 @@ class MultibodyPlant(MujocoPlant):
         pitch, roll = pitch_roll(d.sensor("cg_quat").data.tolist())
         out["pitch"] = pitch - self._static_angles[0]
         out["roll"] = roll - self._static_angles[1]
+        if self.tires is not None:
+            _, loads = self.tires.vertical_reference(self.model)
+            for c, load in zip(CORNERS, loads, strict=True):
+                out[f"tire_load_{c}"] = load - self.static_tire_load[c]
         if self._live:
             for c, table in zip(CORNERS, self._tables, strict=True):
                 ratio = strut.motion_ratio_at(table, out[f"susp_travel_{c}"])
@@ -358,10 +391,14 @@ class MultibodyPlant(MujocoPlant):
     def _set_inputs(self, k: int) -> None:
         if self.rig is not None:
             self.rig.set_step(k)
+            if self.tires is not None:
+                self.tires.before_step(self.dt)
             return
         v = float(self.data.qvel[0])
         speed = v if self.path_follower is None else self.path_follower.step(self.dt)
-        self._drive_torques[:] = self.driver.wheel_torques(k, speed, self.dt)
+        self.driver.step(k, speed, self.dt)
+        self._brake_ctrl[:] = self.driver.brake
+        self.driveline.apply(self.driver.axle_drive)
         self.road_pads.place(v * self.dt, self._rolling_radius)  # xpos: previous position stage
         if self.tires is not None:
             self.tires.before_step(self.dt)
@@ -371,14 +408,11 @@ class MultibodyPlant(MujocoPlant):
 
     def _setup_road(self, params: ParameterSet, road, speed_profile) -> None:
         m, d = self.model, self.data
-        drive = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"drive_{c}") for c in CORNERS]
-        if drive != list(range(drive[0], drive[0] + len(drive))):
-            raise ValueError("the drive motors are not contiguous")
-        self._drive_torques = d.ctrl[drive[0] : drive[0] + len(drive)]  # a view
-        self._spin_dofs = [
-            int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"spin_{c}")])
-            for c in CORNERS
-        ]
+        brake = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"brake_{c}") for c in CORNERS]
+        if brake != list(range(brake[0], brake[0] + len(brake))):
+            raise ValueError("the brakes are not contiguous")
+        self._brake_ctrl = d.ctrl[brake[0] : brake[0] + len(brake)]  # a view: coefficients
+        self.driveline = Driveline(m, d)
         mujoco.mj_forward(m, d)
         wheel_x = [float(d.xpos[b][0]) for b in self._wheel_bodies]
         self._rolling_radius = float(np.mean([d.xpos[b][2] for b in self._wheel_bodies]))
@@ -405,21 +439,24 @@ class MultibodyPlant(MujocoPlant):
             max_step_m=max(self.driver.v_ref) * self.dt,
             dt=self.dt,
             envelopes=rig.tire_envelopes(params, self.spec.static_tire_load),
+            tire_road=None if self.tires is None else self.tires.road,
         )
-        if self.spec.tire_coefficients is not None:
-            pads = [m.body(f"pad_{c}").id for c in CORNERS]
-            self.tires = tire_force.MagicFormulaTires(
-                m,
-                d,
-                self.spec.tire_coefficients,
-                wheels=self._wheel_bodies,
-                spin_dofs=self._spin_dofs,
-                pads=[int(m.body_mocapid[b]) for b in pads],
-                right=[c.endswith("r") for c in CORNERS],
-                radius=self.spec.tire_radius,
-                rates=[params[f"tire_rate_{axle(c)}"] for c in CORNERS],
-                half_z=self._half_z,
-            )
+
+    def _setup_tires(self, params: ParameterSet) -> None:
+        """The Magic Formula tires' force element (``tire_force``) of ``params``."""
+        self.tires = tire_force.MagicFormulaTires(
+            self.model,
+            self.data,
+            self.spec.tire_coefficients,
+            wheels=self._wheel_bodies,
+            spin_dofs=self._spin_dofs,
+            right=[c.endswith("r") for c in CORNERS],
+            radius=self.spec.tire_radius,
+            rates=[params[f"tire_rate_{axle(c)}"] for c in CORNERS],
+            progressive_rate=tire_force.element_parameter(params, "progressive_rate"),
+            low_speed_damping=tire_force.element_parameter(params, "low_speed_damping"),
+            damping=params.tables["multibody"]["tire"]["damping"],
+        )
 
     # -- divergence -----------------------------------------------------------------------
     def _sample_constraints(self, flush: bool) -> None:
@@ -447,15 +484,19 @@ class MultibodyPlant(MujocoPlant):
             )
         penetration = self._penetration()
         if penetration > PENETRATION_LIMIT_M:
+            what = "tire penetration" if self.tires is None else "tire deflection"
             raise SimulationDiverged(
-                self.step_index * self.dt, f"tire penetration {penetration * 1e3:.1f} mm"
+                self.step_index * self.dt, f"{what} {penetration * 1e3:.1f} mm"
             )
 
     def _penetration(self) -> float:
         """Deepest tire penetration (m) of the last step, from the contact rows of ``efc_pos``,
         which MuJoCo puts after the equality, friction and limit rows (each pyramid edge of a
         contact has the contact's distance; ``_contact_row`` is their start where it is
-        fixed)."""
+        fixed). The Magic Formula tire has no contact rows: its deepest deflection instead (of
+        its last forward pass)."""
+        if self.tires is not None:
+            return float(self.tires.held[:, tire_force.HELD.index("deflection")].max())
         d = self.data
         first_contact = self._contact_row or d.ne + d.nf + d.nl
         distances = d.efc_pos[first_contact:].tolist()
@@ -480,8 +521,13 @@ class MultibodyPlant(MujocoPlant):
         self._sample_constraints(flush=True)
 
     def lockstep_refusal(self, plants: list) -> str | None:
-        """Why ``plants`` (this one first) cannot be stepped in lockstep, None if they can."""
-        return multibody_batch.refusal(plants)
+        """Why ``plants`` (this one first) cannot be stepped in lockstep, None if they can: not
+        with the Magic Formula tire (its callback acts on the plant's own ``MjData`` only)."""
+        reason = multibody_batch.refusal(plants)
+        for i, plant in enumerate(plants):
+            if reason is None and plant.tires is not None:
+                reason = f"car {i} has the Magic Formula tires (a force element on its own MjData)"
+        return reason
 
     def lockstep_group(self, plants: list, threads: int) -> multibody_batch.MultibodyLockstep:
         """``plants`` (this one first) in one ``mujoco.batch.Batch`` on ``threads`` threads."""

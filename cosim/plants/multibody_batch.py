@@ -5,7 +5,9 @@ and steps them all with one call per physics step on ``threads`` threads inside 
 
 Which cars (``refusal``): multibody cars on the four-post rig whose plants take the fast path
 of measuring the step's own forward pass (``MujocoPlant.step_first``: no actuator feedthrough,
-not RK4), without body loaders or pose capture, with one physics step and one measurement map.
+not RK4), without body loaders, pose capture or compiled force elements (``tire_force``,
+``strut_elements``: they act on the plant's own MjData), with one physics step and one
+measurement map.
 
 Between the batch calls this thread sets each car's pad heights (one array operation for all)
 and actuator forces, and at each exchange computes every car's measurements from the batch's
@@ -66,6 +68,11 @@ def refusal(plants: list) -> str | None:
             )
         if p.rig.loaders:
             return f"car {i} is on the seven-post rig (body loaders)"
+        if p.tires is not None or p.strut_elements is not None:
+            return (
+                f"car {i} has compiled force elements (Magic Formula tires or strut elements), "
+                "which act on its own MjData, not on the batch's"
+            )
         if p.dt != first.dt:
             return f"car {i}'s physics step {p.dt} s differs from car 0's {first.dt} s"
         if len(p.pose_positions):

@@ -9,9 +9,12 @@ Topology (corner suffix ``c`` in fl, fr, rl, rr): ``chassis`` on a free joint (f
 in ``test_mode="kinematics"``) with the body mass, CG and principal inertias (roll, pitch, yaw);
 per axle the suspension template ``[multibody.<axle>] template`` (``registry.SUSPENSIONS``) with
 its strut (``strut``) and wheel (``tire``); in ``rig`` and ``road`` mode a pad under each tire
-(``rig``), chocked wheels on the rig, and in ``road`` mode the motors ``drive_c`` applying wheel
-torques (reacted by the upright/knuckle; set by ``driver``) and, with ``[multibody.tire] model =
-"magic_formula"``, tire contacts of normal force only (``tire_force`` adds the formula's).
+(``rig``), chocked wheels on the rig, and in ``road`` mode the brakes, ``damper`` actuators
+``brake_c`` on the spin joints (ctrl: the coefficient, torque -ctrl * spin rate; reacted by the
+upright/knuckle; set by ``driver``; the drive torque is applied by ``driveline``, reacted at the
+chassis). The tire-pad contacts (``tire``) are generated for the
+contact tire only: with ``[multibody.tire] model = "magic_formula"`` the force element
+``tire_force`` gives every tire force, on the rig and the road.
 With ``[multibody.steering]`` the front tie rods end on the ``rack`` body (slide joint ``rack``,
 servo ``steer``: ``steering``).
 
@@ -24,9 +27,10 @@ Sensors: ``cg_pos`` (framepos, world), ``cg_quat`` (framequat of ``chassis``), `
 sensors at site ``cg``, world frame), ``cg_acc`` / ``cg_gyro`` (accelerometer / gyro at the CG,
 body frame), ``seat_acc`` / ``seat_gyro`` (at site ``seat``); per corner ``strut_pos_c`` /
 ``strut_vel_c`` (jointpos/jointvel of ``strut_c``: extension m, m/s), ``act_force_c``
-(actuatorfrc, N), ``tire_force_c`` (touch: normal contact force, N), ``wheel_pos_c`` /
-``wheel_vel_c`` (framepos/framelinvel of the wheel centre site, world), ``body_pos_c`` /
-``body_vel_c`` (the chassis point at the design wheel centre, world); with pads, ``road_c``
+(actuatorfrc, N), ``tire_force_c`` (touch: normal contact force, N; 0 under the Magic Formula
+tire, which has no contact), ``wheel_pos_c`` / ``wheel_vel_c`` (framepos/framelinvel of the
+wheel centre site, world), ``body_pos_c`` / ``body_vel_c`` (the chassis point at the design
+wheel centre, world); with pads, ``road_c``
 (framepos of the site ``pad_top_c`` at the centre of the pad's top face, world: its z is the
 road height under the tire).
 """
@@ -41,7 +45,17 @@ import numpy as np
 from cosim.errors import InputError
 from cosim.params import ParameterSet, load_params
 from cosim.twin import GRAVITY, build_lumped
-from cosim.vehicle import enveloping, registry, rig, steering, strut, tire, tire_force
+from cosim.vehicle import (
+    bushing,
+    enveloping,
+    registry,
+    rig,
+    steering,
+    strut,
+    strut_elements,
+    tire,
+    tire_force,
+)
 from cosim.vehicle.geometry import AXLES, CORNERS, axle, inertial, mirror, vec
 from cosim.vehicle.linkage import LinkageError, travel_mode
 from cosim.vehicle.magic_formula import TireCoefficients
@@ -62,7 +76,7 @@ class MultibodyMjcf:
     pad_half_size: tuple[float, float, float]
     total_mass: float
     tire_solref: dict[str, tuple[float, float]]  # direct (stiffness, damping) per corner
-    #: the Magic Formula set of the road-mode force element (``tire_force``); None: the contact
+    #: the Magic Formula set of the force element (``tire_force``); None: the contact
     tire_coefficients: TireCoefficients | None = None
 
 
@@ -95,6 +109,25 @@ def _sensors_xml(with_pads: bool) -> str:
     return "\n    ".join(lines)
 
 
+def chassis_inertial(params: ParameterSet) -> tuple[float, np.ndarray]:
+    """The chassis body's mass (kg) and centre of mass (body frame, m): the ``[vehicle]``
+    table's ``sprung_mass`` at the CG, less what each corner's parts (every ``*_mass`` of its
+    axle table, and the wheel) weigh beyond the table's ``unsprung_mass_<axle>``, taken from the
+    chassis at that corner's wheel centre: the car then weighs the table's total with its CG at
+    the table's CG. Parts moving less than the wheel count only partly in the effective
+    unsprung mass, so a parameter set whose corners are heavier than ``unsprung_mass_<axle>`` to
+    give that effective mass (the Ref A car) has the difference taken from the chassis."""
+    tables, wheel = params.tables["multibody"], params.tables["multibody"]["tire"]["wheel_mass"]
+    mass, moment = params["sprung_mass"], np.zeros(3)
+    for c in CORNERS:
+        a = axle(c)
+        extra = sum(v for k, v in tables[a].items() if k.endswith("_mass")) + wheel
+        extra -= params[f"unsprung_mass_{a}"]
+        mass -= extra
+        moment -= extra * mirror(tables[a]["wheel_centre"], c)
+    return mass, moment / mass
+
+
 def _xml(
     params: ParameterSet,
     struts: dict[str, StrutSetting],
@@ -107,9 +140,19 @@ def _xml(
     p, mb = params.values, params.tables["multibody"]
     tire_table, solver = mb["tire"], mb["solver"]
     inertia = [p["roll_inertia"], p["pitch_inertia"], mb["chassis"]["yaw_inertia"]]
+    chassis_mass, chassis_com = chassis_inertial(params)
     templates = {a: registry.suspension(params, a) for a in AXLES}
     rack = steering.rack(params)  # None without [multibody.steering]
     on_rack = {"rack": True} if rack else {}
+    compliant = {  # bushings and top mounts, where the axle has them; none for the kinematics
+        a: {
+            "bushings": bushing.bushing(mb[a], a, params.path),
+            "top_mount": bushing.top_mount(mb[a], a, params.path),
+        }
+        if test_mode != "kinematics"
+        else {}
+        for a in AXLES
+    }
     corners = [
         templates[axle(c)].corner_xml(
             c,
@@ -117,24 +160,28 @@ def _xml(
             tire.wheel_xml(c, tire_table),
             struts[c],
             **(on_rack if axle(c) == steering.STEERED_AXLE else {}),
+            **compliant[axle(c)],
         )
         for c in CORNERS
     ]
     rack_body = steering.body_xml(rack) if rack else ""
     steer = steering.actuator_xml(rack) if rack else ""
     joint = '<freejoint name="chassis"/>' if test_mode != "kinematics" else ""
-    pads, pairs, chocks, drives = [], [], [], []
-    magic_formula = test_mode == "road" and tire_force.tire_model(params) == "magic_formula"
-    condim = 1 if magic_formula else 3  # the formula gives the horizontal forces
+    pads, pairs, chocks, brakes = [], [], [], []
+    contact_tire = tire_force.tire_model(params) == "contact"  # else the element: no contact
     half = solver["rig_pad_half_size"]
     if test_mode != "kinematics":
         for c in CORNERS:
             pads.append(rig.pad_xml(c, mirror(mb[axle(c)]["wheel_centre"], c), half))
-            pairs.append(tire.contact_xml(c, tire_solref[c], tire_table["friction"], condim))
+            if contact_tire:
+                pairs.append(tire.contact_xml(c, tire_solref[c], tire_table["friction"]))
     if test_mode == "rig":
         chocks = [rig.chock_xml(c) for c in CORNERS]
     if test_mode == "road":
-        drives = [f'\n    <motor name="drive_{c}" joint="spin_{c}"/>' for c in CORNERS]
+        brakes = [
+            f'\n    <damper name="brake_{c}" joint="spin_{c}" kv="1" ctrlrange="0 inf"/>'
+            for c in CORNERS
+        ]
     eq_ref, eq_imp = vec(solver["equality_solref"]), vec(solver["equality_solimp"])
     motors = "".join(strut.actuator_xml(c) for c in CORNERS)
     seat = mb["chassis"]["seat"]
@@ -150,7 +197,7 @@ def _xml(
     <light pos="0 0 6" dir="0 0 -1" directional="true"/>
     <body name="chassis" pos="0 0 {p["cg_height"]:.9g}">
       {joint}
-      {inertial([0, 0, 0], p["sprung_mass"], inertia)}
+      {inertial(chassis_com, chassis_mass, inertia)}
       <geom type="box" size="2.2 0.8 0.25" pos="0 0 0.25" rgba=".3 .4 .6 .3"/>
       <site name="cg" size="0.03"/>
       <site name="seat" pos="{vec(seat)}" size="0.03"/>{"".join(k.body for k in corners)}{rack_body}
@@ -162,7 +209,7 @@ def _xml(
   </equality>
   <contact>{"".join(pairs)}
   </contact>
-  <actuator>{motors}{"".join(drives)}{steer}
+  <actuator>{motors}{"".join(brakes)}{steer}
   </actuator>
   <sensor>
     {_sensors_xml(with_pads=test_mode != "kinematics")}
@@ -203,6 +250,9 @@ def _calibrate(params: ParameterSet, timestep: float, integrator: str):
     for c in CORNERS:
         a = axle(c)
         fields = strut.calibrate(kin, data, c, p[f"spring_rate_{a}"], p[f"damping_{a}"], static[c])
+        elements = strut_elements.from_axle_table(params.tables["multibody"][a], a, params.path)
+        if elements.damper is not None:  # a damper table: the joint damps at its steepest slope
+            fields = (fields[0], elements.implicit_damping, *fields[2:])
         mirror_of = {"fr": "fl", "rr": "rl"}.get(c)  # the right side mirrors the left
         table = (
             struts[mirror_of].motion_ratio_table
@@ -249,7 +299,8 @@ def check_tables(params: ParameterSet) -> None:
     ``multibody_ref_a.toml`` (chassis, tire, solver, road_mode) and of each axle's template
     (``template`` naming one of ``registry.SUSPENSIONS``; the template's and the strut's keys):
     the same tables and keys, numbers where it has numbers, vectors of the same shape, and
-    positive masses, inertias and rates. Errors name the file and key."""
+    positive masses, inertias and rates; optional per axle the strut elements
+    (``strut_elements.KEYS``). Errors name the file and key."""
     if "multibody" not in params.tables:
         raise InputError(params.path, "multibody", "missing (hardpoints, parts, tire tables)")
     reference = load_params("multibody_ref_a").tables["multibody"]
@@ -276,7 +327,7 @@ def check_tables(params: ParameterSet) -> None:
 
     def walk(ref: dict, got: dict, where: str) -> None:
         if where == "multibody.tire":  # optional: the tire model's keys, enveloping (rig)
-            optional = (*tire_force.SELECTION_KEYS, rig.ENVELOPING_KEY)
+            optional = (*tire_force.MODEL_KEYS, rig.ENVELOPING_KEY)
             got = {k: v for k, v in got.items() if k not in optional}
         check_keys(ref, got, where)
         for key, ref_value in ref.items():
@@ -294,9 +345,19 @@ def check_tables(params: ParameterSet) -> None:
     def check_axle(got: dict, where: str) -> None:
         template = registry.suspension(params, where.rsplit(".", 1)[1])
         shapes = {**template.TABLE, **strut.TABLE}
-        check_keys(["template", *shapes], got, where)
+        # stops, damper table, bar; bushings, top mount
+        optional = [k for k in (*strut_elements.KEYS, *bushing.KEYS) if k in got]
+        check_keys(["template", *shapes, *optional], got, where)
         for key, shape in shapes.items():
             check_numbers(f"{where}.{key}", key, got[key], shape)
+        for key in optional:
+            if not isinstance(got[key], dict):
+                raise InputError(params.path, f"{where}.{key}", "must be a table")
+        axle_name = where.rsplit(".", 1)[1]
+        strut_elements.from_axle_table(got, axle_name, params.path)
+        strut_elements.anti_roll_bar(got, axle_name, params.path)
+        bushing.bushing(got, axle_name, params.path)
+        bushing.top_mount(got, axle_name, params.path)
 
     tables = params.tables["multibody"]
     walk(reference, {k: v for k, v in tables.items() if k != steering.TABLE_NAME}, "multibody")
@@ -343,5 +404,5 @@ def multibody_mjcf(
         pad_half_size=tuple(mb["solver"]["rig_pad_half_size"]),
         total_mass=float(model.body_subtreemass[1]),
         tire_solref=solref,
-        tire_coefficients=coefficients if test_mode == "road" else None,
+        tire_coefficients=coefficients if test_mode != "kinematics" else None,
     )

@@ -43,3 +43,22 @@ def unit(p) -> np.ndarray:
 def inertial(pos, mass: float, inertia) -> str:
     """An ``<inertial>`` element: centre of mass ``pos``, principal inertias along body axes."""
     return f'<inertial pos="{vec(pos)}" mass="{mass:.9g}" diaginertia="{vec(inertia)}"/>'
+
+
+def camber_toe(spin_axis, corner: str) -> tuple[float, float]:
+    """Camber and toe (rad) of ``corner``'s wheel from its spin axis (a unit vector in the
+    chassis frame, the wheel body's y axis): camber positive with the top of the wheel outboard,
+    toe positive toe-in."""
+    outboard = side(corner) * np.asarray(spin_axis, dtype=float)
+    camber = float(np.arcsin(-outboard[2]))
+    toe = float(np.arctan2(outboard[0], np.hypot(outboard[1], outboard[2])))
+    return camber, toe
+
+
+def contact_centre(wheel_centre, spin_axis, ground_z: float) -> np.ndarray:
+    """Where the wheel's mid-plane meets the ground plane ``z = ground_z`` straight below the
+    wheel centre: along the wheel-plane direction closest to straight down."""
+    down = np.array([0.0, 0.0, -1.0])
+    radial = down - (down @ spin_axis) * spin_axis
+    radial /= np.linalg.norm(radial)
+    return wheel_centre + radial * (wheel_centre[2] - ground_z) / -radial[2]

@@ -90,8 +90,9 @@ relaxation, ``kinematic_slips`` gives the steady slips, with ``|Vx|`` floored at
 At ``Fz <= 0`` every output is 0 (lift-off). Left out: the aligning moment Mz and overturning
 moment Mx (the plant applies Fx, Fy at the contact point), turn slip, inflation pressure
 (PPX*, PPY*), the effective rolling radius law (BREFF, DREFF, FREFF: the plant gives ``Re``),
-the low-speed damping (PTX4, PTY3), the vertical force, and clipping to the set's validity
-ranges (FZMIN..FZMAX, KPUMIN.., ALPMIN.., CAMMIN..).
+the set's own low-speed damping (PTX4, PTY3) and vertical stiffness (``cosim.vehicle.tire_force``
+has the car's low-speed damping and its vertical force element), and clipping to the set's
+validity ranges (FZMIN..FZMAX, KPUMIN.., ALPMIN.., CAMMIN..).
 """
 
 from __future__ import annotations

@@ -4,13 +4,15 @@ Corner ``c``: ``knuckle_c`` on three slides and a ball joint (6 DOF) held by fiv
 ``link1_c`` .. ``link5_c`` at their design lengths (``equality tendon``), from the chassis points
 ``link_chassis`` to the knuckle points ``link_knuckle`` (same order). Tendons rather than rod
 bodies: the same kinematics without the rods' spurious spin DOFs, and cheaper; the links' masses
-are lumped into the knuckle. The strut's lower end is on the knuckle. Hardpoints: chassis frame
-at design, left side (``cosim.vehicle.geometry``).
+are lumped into the knuckle. The strut's lower end is on the knuckle. With ``bushings`` each link's
+length is held by a spring instead (``cosim.vehicle.bushing.link_attributes``), with ``top_mount``
+the strut's top mount is compliant. Hardpoints: chassis frame at design, left side
+(``cosim.vehicle.geometry``).
 """
 
 from __future__ import annotations
 
-from cosim.vehicle import strut
+from cosim.vehicle import bushing, strut
 from cosim.vehicle.geometry import inertial, mirror, vec
 from cosim.vehicle.suspension import CornerXml
 
@@ -24,7 +26,15 @@ TABLE = {
 }
 
 
-def corner_xml(c: str, geo: dict, wheel: str, setting: strut.StrutSetting) -> CornerXml:
+def corner_xml(
+    c: str,
+    geo: dict,
+    wheel: str,
+    setting: strut.StrutSetting,
+    *,
+    bushings: bushing.Bushing | None = None,
+    top_mount: bushing.TopMount | None = None,
+) -> CornerXml:
     wc = mirror(geo["wheel_centre"], c)
     inner = [mirror(p, c) for p in geo["link_chassis"]]
     outer = [mirror(p, c) for p in geo["link_knuckle"]]
@@ -49,12 +59,18 @@ def corner_xml(c: str, geo: dict, wheel: str, setting: strut.StrutSetting) -> Co
         <site name="wheel_centre_{c}" size="0.01"/>
         <body name="hub_{c}">{wheel}
         </body>
-      </body>{strut.body_xml(c, top, bottom, geo, setting)}"""
-    equality = strut.end_xml(c, top, bottom, f"knuckle_{c}") + "".join(
-        f'\n    <tendon name="link{i}_{c}" tendon1="link{i}_{c}"/>' for i in range(1, N_LINKS + 1)
-    )
+      </body>{strut.body_xml(c, top, bottom, geo, setting, top_mount)}"""
+    equality = strut.end_xml(c, top, bottom, f"knuckle_{c}")
+    spring = ""
+    if bushings is None:  # ideal links: each at its design length
+        equality += "".join(
+            f'\n    <tendon name="link{i}_{c}" tendon1="link{i}_{c}"/>'
+            for i in range(1, N_LINKS + 1)
+        )
+    else:  # a bushing at each end: the link's length on a spring
+        spring = bushing.link_attributes(bushings)
     tendons = "".join(
-        f'\n    <spatial name="link{i}_{c}" width="0.01"><site site="link{i}_in_{c}"/>'
+        f'\n    <spatial name="link{i}_{c}" width="0.01"{spring}><site site="link{i}_in_{c}"/>'
         f'<site site="link{i}_out_{c}"/></spatial>'
         for i in range(1, N_LINKS + 1)
     )

@@ -3,14 +3,21 @@ under each tire.
 
 MJCF: per corner the mocap box ``pad_c`` (half sizes ``[multibody.solver] rig_pad_half_size``)
 with the site ``pad_top_c`` at the centre of its top face (its z is the road height under the
-tire); on the rig the wheels are chocked by ``equality joint`` locks ``chock_c`` and tire
-friction keeps the car in place horizontally (like a rig with fixed pads).
+tire); on the rig the wheels are chocked by ``equality joint`` locks ``chock_c`` and the tires'
+horizontal forces keep the car in place (like a rig with fixed pads): the contact tire's
+friction, or the Magic Formula tire's relaxed slips (``tire_force``).
+
+With the Magic Formula tire (``tire_force``) the pads carry no contact (they show the road) and
+both classes also write the road under each tire into the element's ``road`` array
+(``tire_force.ROAD``) before each step: its height, its vertical rate (the rig's
+``inputs.road_rate``) and its slope along x (the road's, 0 on the rig), from which the element
+takes the deflection rate relative to the road.
 
 Plant side (world frame, z up; pad heights are of the top face):
 
-- ``PostRig``: pad c follows ``inputs.road[:, c]``; with nonzero profile moments it is a
-  seven-post rig whose body loaders apply ``pitch_moment`` and ``roll_moment`` to the chassis
-  (driving the road, the tire forces make them);
+- ``PostRig``: pad c follows ``inputs.road[:, c]`` (rate ``inputs.road_rate[:, c]``); with
+  nonzero profile moments it is a seven-post rig whose body loaders apply ``pitch_moment`` and
+  ``roll_moment`` to the chassis (driving the road, the tire forces make them);
 - ``RoadPads``: each physics step every pad is moved under its tire to ``road.height`` at the
   contact point and tilted to ``road.slope`` (about +y, a rising road pitches the pad nose up),
   the road sampled once on a ``ROAD_GRID_M`` grid and read linearly. With
@@ -82,13 +89,16 @@ def check_rise(rise_m: float, half_z: float, dt: float, point_tires: bool = Fals
 
 class PostRig:
     """Four-post rig (seven-post with body loaders): ``set_step(k)`` puts physics step ``k``'s
-    pad heights and chassis moments into ``data``."""
+    pad heights and chassis moments into ``data``, and the road under each tire into
+    ``tire_road`` (``tire_force.ROAD`` columns, one row per corner) where given."""
 
-    def __init__(self, data, inputs, half_z: float, chassis: int, dt: float):
+    def __init__(self, data, inputs, half_z: float, chassis: int, dt: float, tire_road=None):
         road = np.asarray(inputs.road, dtype=float)
         check_rise(np.abs(np.diff(road, axis=0)).max(initial=0.0), half_z, dt)
         #: pad centre heights (m) per physics step and corner
         self.pad_heights = road - half_z
+        self._road, self._road_rate = road, np.asarray(inputs.road_rate, dtype=float)
+        self._tire_road = tire_road
         self._pad_z = data.mocap_pos[:, 2]  # a view: writes move the pads
         yaw = np.zeros_like(inputs.roll_moment)
         self._body_moments = np.column_stack([inputs.roll_moment, inputs.pitch_moment, yaw])
@@ -98,6 +108,9 @@ class PostRig:
 
     def set_step(self, k: int) -> None:
         self._pad_z[:] = self.pad_heights[k]
+        if self._tire_road is not None:
+            self._tire_road[:, 0] = self._road[k]
+            self._tire_road[:, 1] = self._road_rate[k]
         if self.loaders:
             self._chassis_torque[:] = self._body_moments[k]
 
@@ -135,7 +148,8 @@ class RoadPads:
     of distance 0 along the road (the front axle at t = 0); the road is sampled from
     ``s_min`` to ``s_max`` (m); ``max_step_m`` is the longest distance driven in one step.
     ``envelopes`` (one per wheel, ``tire_envelopes``): each tire reads the effective road of
-    its model instead of the road."""
+    its model instead of the road. ``tire_road`` (``tire_force.ROAD`` columns, one row per
+    wheel): where given, ``place`` writes each tire's road height and slope into it."""
 
     def __init__(
         self,
@@ -151,8 +165,10 @@ class RoadPads:
         max_step_m: float,
         dt: float,
         envelopes: list[Enveloping] | None = None,
+        tire_road=None,
     ):
         self._xpos, self._pos, self._quat = data.xpos, data.mocap_pos, data.mocap_quat
+        self._tire_road = tire_road
         self._wheels, self._effective = wheel_bodies, envelopes is not None
         self._half, self._x0 = half_z, x0
         grid = np.arange(s_min, s_max + ROAD_GRID_M, ROAD_GRID_M)
@@ -189,8 +205,15 @@ class RoadPads:
         """Each pad under its tire: the wheel centre's x (``xpos``, of the previous position
         stage) plus ``lead`` (m), the contact point ``radius`` (m) below it normal to the road.
         An effective road (``envelopes``) is the plane of height ``w`` and slope ``beta`` at
-        the wheel centre's x itself: the pad's top face is that plane, through (x, w)."""
-        xpos, pads, quats, half = self._xpos, self._pos, self._quat, self._half
+        the wheel centre's x itself: the pad's top face is that plane, through (x, w). The
+        tires' road (``tire_road``) is the height of the pad's top face and the slope read."""
+        xpos, pads, quats, half, tire_road = (
+            self._xpos,
+            self._pos,
+            self._quat,
+            self._half,
+            self._tire_road,
+        )
         for i, body in enumerate(self._wheels):
             x = float(xpos[body][0]) + lead
             s = x - self._x0
@@ -207,3 +230,6 @@ class RoadPads:
             half_angle = -0.5 * np.arctan(slope)
             quats[i][0] = np.cos(half_angle)
             quats[i][2] = np.sin(half_angle)
+            if tire_road is not None:
+                tire_road[i][0] = height
+                tire_road[i][2] = slope

@@ -18,8 +18,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
+from cosim.vehicle import bushing
 from cosim.vehicle.geometry import inertial, unit, vec
 from cosim.vehicle.linkage import corner_statics, solve_travel
 
@@ -62,14 +64,16 @@ def _mount_axes(top, bottom) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return axis, e1, np.cross(axis, e1)
 
 
-def body_xml(c: str, top, bottom, geo: dict, strut: StrutSetting) -> str:
-    """The strut bodies of corner ``c`` from ``top`` (chassis) to ``bottom`` (chassis frame)."""
+def body_xml(c: str, top, bottom, geo: dict, strut: StrutSetting, top_mount=None) -> str:
+    """The strut bodies of corner ``c`` from ``top`` (chassis) to ``bottom`` (chassis frame);
+    ``top_mount`` (``bushing.TopMount``): a compliant top mount, None: rigid."""
     axis, e1, e2 = _mount_axes(top, bottom)
     length = bottom - top
     springref = strut.preload / strut.rate
+    mount = bushing.top_mount_xml(c, axis, top_mount) if top_mount is not None else ""
     return f"""
       <body name="strut_body_{c}" pos="{vec(top)}">
-        {inertial(0.3 * length, geo["strut_body_mass"], geo["strut_inertia"])}
+        {inertial(0.3 * length, geo["strut_body_mass"], geo["strut_inertia"])}{mount}
         <joint name="mount_a_{c}" type="hinge" axis="{vec(e1)}"/>
         <joint name="mount_b_{c}" type="hinge" axis="{vec(e2)}"/>
         <geom type="capsule" fromto="0 0 0 {vec(0.55 * length)}" size="0.04" rgba=".8 .6 .1 1"/>
@@ -144,25 +148,69 @@ def motion_ratio_at(table: tuple[float, ...], travel: float) -> float:
     return float(np.interp(travel, motion_ratio_travels(), table))
 
 
+@numba.njit
+def _interpolate(table, first, per_step, top, travel) -> float:
+    """``table`` (padded by one end value) read linearly at ``travel``, from the grid's
+    ``first`` travel in steps of ``1/per_step``, held at its ends (index ``top``); NaN reads
+    the first entry."""
+    u = (travel - first) * per_step
+    if not 0.0 <= u < top:  # beyond the table's ends, or NaN
+        u = top if u >= top else 0.0
+    j = int(u)
+    return table[j] + (u - j) * (table[j + 1] - table[j])
+
+
+@numba.njit
+def _ratios_at(tables, first, per_step, top, travels, ratios) -> None:
+    for i in range(tables.shape[0]):
+        ratios[i] = _interpolate(tables[i], first, per_step, top, travels[i])
+
+
+@numba.njit
+def _forces_to_wheel(tables, first, per_step, top, out, travel_index, force_index, strut_per_wheel):
+    for i in range(tables.shape[0]):
+        ratio = _interpolate(tables[i], first, per_step, top, out[travel_index[i]])
+        out[force_index[i]] *= ratio
+        strut_per_wheel[i] = 1.0 / ratio
+
+
 class MotionRatios:
     """Fast path of ``motion_ratio_at`` for every corner at once (called at each exchange):
-    plain floats, each table padded with its end value so the upper neighbour always exists.
-    Agrees with the reference to rounding (``tests/test_rig_frame.py``)."""
+    compiled kernels over the tables as one array, each padded with its end value so the upper
+    neighbour always exists. Agrees with the reference to rounding
+    (``tests/test_rig_frame.py``)."""
 
     def __init__(self, tables: list[tuple[float, ...]]):
-        self._tables = [list(table) + [table[-1]] for table in tables]
+        self._tables = np.array([list(table) + [table[-1]] for table in tables], dtype=float)
         travels = motion_ratio_travels()
         self._first, self._top = float(travels[0]), len(travels) - 1
+        self._per_step = 1.0 / MOTION_RATIO_STEP_M
         self.design = [float(table[len(table) // 2]) for table in tables]
 
-    def at(self, travels: list[float]) -> list[float]:
+    def at(self, travels) -> np.ndarray:
         """The motion ratio of each corner at its wheel travel (m, extension positive)."""
-        first, top, per_step = self._first, self._top, 1.0 / MOTION_RATIO_STEP_M
-        ratios = []
-        for travel, table in zip(travels, self._tables, strict=True):
-            u = (travel - first) * per_step
-            if not 0.0 <= u < top:  # beyond the table's ends, or NaN
-                u = top if u >= top else 0.0
-            j = int(u)
-            ratios.append(table[j] + (u - j) * (table[j + 1] - table[j]))
+        ratios = np.empty(len(self._tables))
+        travels = np.asarray(travels, dtype=np.float64)
+        _ratios_at(self._tables, self._first, self._per_step, self._top, travels, ratios)
         return ratios
+
+    def to_wheel(
+        self,
+        out: np.ndarray,
+        travel_index: np.ndarray,
+        force_index: np.ndarray,
+        strut_per_wheel: np.ndarray,
+    ) -> None:
+        """In place, per corner ``i``: with the motion ratio at the travel ``out[travel_index[i]]``
+        (as ``at``), ``out[force_index[i]] *= ratio`` (a strut force becomes the wheel-centre
+        force) and ``strut_per_wheel[i] = 1/ratio``."""
+        _forces_to_wheel(
+            self._tables,
+            self._first,
+            self._per_step,
+            self._top,
+            out,
+            travel_index,
+            force_index,
+            strut_per_wheel,
+        )

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+from cosim.vehicle.bushing import Bushing, TopMount
 from cosim.vehicle.strut import StrutSetting
 
 
@@ -34,6 +35,15 @@ class SuspensionTemplate(Protocol):
     #: the axle table's keys and value shapes (the strut's and ``template`` aside)
     TABLE: dict[str, tuple[int, ...]]
 
-    def corner_xml(c: str, geo: dict, wheel: str, strut: StrutSetting) -> CornerXml:
+    def corner_xml(
+        c: str,
+        geo: dict,
+        wheel: str,
+        strut: StrutSetting,
+        *,
+        bushings: Bushing | None = None,
+        top_mount: TopMount | None = None,
+    ) -> CornerXml:
         """Corner ``c`` from the axle table ``geo``; ``wheel`` is the wheel body's MJCF
-        (``tire.wheel_xml``), put inside ``hub_<c>``."""
+        (``tire.wheel_xml``), put inside ``hub_<c>``; ``bushings`` and ``top_mount``
+        (``cosim.vehicle.bushing``): the compliant pivots, None: ideal joints."""

@@ -1,4 +1,5 @@
-"""The tire: wheel body, tire geometry and its vertical contact with the pad under it.
+"""The tire: wheel body, tire geometry and (the contact tire, ``[multibody.tire] model =
+"contact"``) its contact with the pad under it.
 
 ``wheel_c`` turns on the hinge ``spin_c`` (about +y; positive = rolling forward); the tire is the
 ellipsoid geom ``tire_c`` (semi-axes R, width/2, R) in an explicit contact pair with the pad
@@ -7,7 +8,9 @@ ellipsoid geom ``tire_c`` (semi-axes R, width/2, R) in an explicit contact pair 
 The contact is a linear spring-damper: ``solimp`` at its minimum impedance and a direct
 ``solref = (-k', -b')`` with ``k' = k_tire * invweight0(wheel)`` and ``b' = c_tire *
 invweight0(wheel)`` (one contact; the pad is mocap, invweight 0), so the contact force per unit
-penetration is k_tire and per unit penetration rate c_tire.
+penetration is k_tire and per unit penetration rate c_tire; ``condim = 3`` with MuJoCo's
+Coulomb friction gives the horizontal forces. The Magic Formula tire has no contact: its force
+element (``cosim.vehicle.tire_force``) gives the vertical force too, relative to the road.
 """
 
 from __future__ import annotations
@@ -31,14 +34,13 @@ def wheel_xml(c: str, tire: dict) -> str:
           </body>"""
 
 
-def contact_xml(c: str, solref: tuple[float, float], friction: float, condim: int = 3) -> str:
-    """The contact pair of tire ``c`` and its pad, direct ``solref`` (k', b') (docstring);
-    ``condim`` 3 with Coulomb friction, 1 for the normal force alone (the Magic Formula tire,
-    ``cosim.vehicle.tire_force``, gives the horizontal forces)."""
+def contact_xml(c: str, solref: tuple[float, float], friction: float) -> str:
+    """The contact pair of tire ``c`` and its pad, direct ``solref`` (k', b') (docstring),
+    Coulomb ``friction``."""
     k, b = solref
     mu = friction
     return (
-        f'\n    <pair geom1="tire_{c}" geom2="pad_{c}" condim="{condim}" '
+        f'\n    <pair geom1="tire_{c}" geom2="pad_{c}" condim="3" '
         f'friction="{mu} {mu} 0.005 0.0001 0.0001" solref="{-k:.9g} {-b:.9g}" '
         f'solimp="{TIRE_SOLIMP}"/>'
     )

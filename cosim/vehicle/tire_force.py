@@ -1,25 +1,35 @@
-"""The Magic Formula tire as the multibody car's force element in road mode: the four tires'
-longitudinal and lateral forces and rolling resistance moments, computed inside ``mj_step`` by a
-compiled passive-force callback (numba ``cfunc`` installed with ``mujoco.set_mjcb_passive``).
+"""The Magic Formula tire as the multibody car's force element, on the rig and the road: the four
+tires' vertical force, and their longitudinal and lateral forces and rolling resistance moments,
+computed inside ``mj_step`` by a compiled passive-force callback (numba ``cfunc`` installed with
+``mujoco.set_mjcb_passive``).
 
 Selected by ``[multibody.tire] model`` (``TIRE_MODELS``): ``"contact"`` (the default, also when
 the key is missing) is the tire-pad contact of ``cosim.vehicle.tire`` with MuJoCo's Coulomb
 friction; ``"magic_formula"`` with ``property_file`` (a set in ``models/params/`` by name, or a
-``.toml``/``.tir`` path relative to the parameter file) keeps that contact for the vertical force
-only (``condim = 1``, in road mode) and adds the formula's forces (``cosim.vehicle.magic_formula``
-states the equations, axes and signs). On the rig (and in ``kinematics``) the tire is the contact
-whichever model is chosen: the pads hold the tires in place. The plant settles the car (before
-t = 0) on the normal-force contact alone, and the element starts each run with no deflection.
+``.toml``/``.tir`` path relative to the parameter file) is this element alone: the assembly
+generates no tire-pad contact under it (``cosim.vehicle.magic_formula`` states the formula's
+equations, axes and signs). On the rig the pads hold still horizontally and the wheels are
+chocked, so the tires' relaxed slips are their carcass deflections of a standing car.
 
-Per tire, from the ``MjData`` of the step's velocity stage (ISO W axes at the contact on the pad,
-normal ``n`` = world z: the pad's tilt on a sloped road is not taken into the axes):
+The road under each tire is ``road`` (columns ``ROAD``), written by the rig side before each
+physics step (``cosim.vehicle.rig``): its height ``h`` (m, world z of the surface), vertical
+rate (m/s: a rig pad's prescribed motion) and slope ``dh/dx`` along world x (a road's, so that
+``dh/dt = rate + slope * x'`` with ``x'`` the wheel centre's world-x velocity).
+
+Per tire, from the ``MjData`` of the step's velocity stage (ISO W axes at the contact, normal
+``n`` = world z: a sloped road's tilt is not taken into the axes):
 
 - ``y_w`` the spin axis (column 1 of the wheel body's ``xmat``), ``x_W = unit(y_w x n)``,
   ``y_W = n x x_W``; inclination ``gamma = asin(y_w . n)``;
-- loaded radius ``Rl`` along the wheel plane's downward radius ``r = unit(n - (y_w.n) y_w)`` to
-  the pad top, contact point ``c = p - Rl r``; load ``Fz = k (R0 - Rl)`` (the car's free tire
-  radius ``R0`` and vertical rate ``k``; 0 off the ground): only the formula's input, the contact
-  carries the vertical force;
+- loaded radius ``Rl = (p_z - h) / r_z`` along the wheel plane's downward radius
+  ``r = unit(n - (y_w.n) y_w)`` from the wheel centre ``p`` to the road, contact point
+  ``q = p - Rl r``; deflection ``delta = R0 - Rl`` (``R0`` the car's free tire radius) and its
+  rate relative to the road, ``delta' = (dh/dt - p_z') / r_z`` (``r`` held);
+- vertical force ``Fz = max(k delta + k2 delta^2 + c delta', 0)`` for ``delta > 0``, else 0
+  (``vertical_force``: lift-off at zero load, the damper never pulls the tire down), with the
+  vertical rate ``k`` (``tire_rate_<axle>``), the progressive rate ``k2``
+  (``[multibody.tire] progressive_rate``, N/m^2, default 0) and the damping ``c``
+  (``[multibody.tire] damping``), along world z at ``q``;
 - the wheel-centre velocity (from ``cvel``) along ``x_W``, ``y_W``: ``Vx``, ``Vy``; spin
   ``Omega`` from ``qvel`` of ``spin_c``; rolling radius ``Re = Rl``;
 - the slips the formula takes are the relaxed ones (``magic_formula.SlipRelaxation``'s law),
@@ -27,16 +37,30 @@ normal ``n`` = world z: the pad's tilt on a sloped road is not taken into the ax
   inputs the callback held at the last forward pass (zero-order hold over the step). The
   callback itself never changes state: ``mj_forward`` and RK4's stages call it too (with RK4
   the held inputs are those of its last stage);
-- the road's force ``Fx x_W + Fy y_W`` at ``c`` and ``My y_W``, added to ``qfrc_passive``
-  through the wheel's Jacobian transpose (from ``cdof`` along its dof chain, as ``mj_jac``).
+- low-speed damping: at standstill the relaxation law is an undamped spring
+  (``sigma_alpha d(alpha)/dt = Vy``: ``alpha = y / sigma_alpha``, a lateral rate
+  ``|C_Falpha| / sigma_alpha`` per tire, and likewise longitudinally), so below ``VXLOW`` the
+  formula takes, as PAC2002-type transient models do, the relaxed slips plus a term in the
+  slip velocity: ``kappa' + k_Vlow V_sx / K_xkappa`` and ``alpha' + k_Vlow Vy / |C_Falpha|``
+  (``V_sx = Omega Re - Vx``; ``K_xkappa``, ``C_Falpha`` the slip stiffnesses at zero slip,
+  ``compile_stiffnesses``), at small slip a viscous force of ``k_Vlow`` (N s/m) against the
+  slip velocity, faded out as ``k_Vlow = k_Vlow0 (1 + cos(pi |Vx| / VXLOW)) / 2`` with
+  ``k_Vlow0`` = ``[multibody.tire] low_speed_damping`` (default 0). The relaxed slips
+  themselves (the element's state) are stepped without it;
+- the road's force ``Fx x_W + Fy y_W + Fz n`` at ``q`` and ``My y_W``, added to
+  ``qfrc_passive`` through the wheel's Jacobian transpose (from ``cdof`` along its dof chain, as
+  ``mj_jac``). ``horizontal`` (0 or 1) switches the formula's part off and on: the plant
+  settles the car before t = 0 on the vertical force alone, so that the run starts, relaxed
+  slips zero, from a state in which the tires carry no horizontal force.
+
+``vertical_reference`` computes the deflections and vertical forces plainly from MuJoCo's own
+functions (the callback is the fast path; the tests and ``measure_reference`` hold it to them).
 
 The callback reaches the ``MjData`` arrays at addresses baked in when it is compiled (the numpy
-views of one ``MjData`` never move) and does nothing for any other ``MjData``. MuJoCo's callback
-is global: ``install`` sets this element's (the plant calls it before each physics step, so
-several such cars step in turn on one thread), and the installed element is kept referenced so
-its ``MjData`` cannot be freed and its address reused. Two Magic Formula cars stepping at the same
-time on two threads would need one callback over a table of addresses; this one serves one car
-at a time.
+views of one ``MjData`` never move); it is registered with ``cosim.vehicle.passive_callbacks``,
+whose one process-wide MuJoCo callback calls it for that ``MjData`` only, as long as the element
+lives: several such cars step at once on several threads, each with its own tires (a lockstep
+batch steps MjData of its own, which get no tire forces: the plant refuses it).
 """
 
 from __future__ import annotations
@@ -48,19 +72,25 @@ from pathlib import Path
 import mujoco
 import numba
 import numpy as np
-from numba import types
-from numba.extending import intrinsic
 
 from cosim.errors import InputError
+from cosim.vehicle import passive_callbacks
 from cosim.vehicle.magic_formula import SIGMA_MIN, TireCoefficients, load_tire
+from cosim.vehicle.passive_callbacks import double_pointer
 
 TIRE_MODELS = ("contact", "magic_formula")
-#: the optional keys of ``[multibody.tire]`` that choose the tire model
-SELECTION_KEYS = ("model", "property_file")
+#: the optional keys of ``[multibody.tire]`` of the tire model: its choice and the Magic Formula
+#: element's own parameters
+MODEL_KEYS = ("model", "property_file", "progressive_rate", "low_speed_damping")
 
 #: columns of ``MagicFormulaTires.held``: what the last callback call computed per tire
-HELD = ("v_slip_x", "v_slip_y", "speed", "sigma_kappa", "sigma_alpha", "fz", "fx", "fy", "my")
-_VSX, _VSY, _SPEED, _SK, _SA, _FZ, _FX, _FY, _MY = range(len(HELD))
+HELD = (
+    *("v_slip_x", "v_slip_y", "speed", "sigma_kappa", "sigma_alpha"),
+    *("fz", "fx", "fy", "my", "deflection"),
+)
+_VSX, _VSY, _SPEED, _SK, _SA, _FZ, _FX, _FY, _MY, _DELTA = range(len(HELD))
+#: columns of ``MagicFormulaTires.road``: the road under each tire (module docstring)
+ROAD = ("height", "rate", "slope")
 
 
 def tire_model(params) -> str:
@@ -73,10 +103,11 @@ def tire_model(params) -> str:
             "multibody.tire.model",
             f"{model!r}: must be one of {', '.join(map(repr, TIRE_MODELS))}",
         )
-    if model == "contact" and "property_file" in table:
-        raise InputError(
-            params.path, "multibody.tire.property_file", 'only with model = "magic_formula"'
-        )
+    for key in MODEL_KEYS[1:]:
+        if model == "contact" and key in table:
+            raise InputError(
+                params.path, f"multibody.tire.{key}", 'only with model = "magic_formula"'
+            )
     return model
 
 
@@ -94,33 +125,30 @@ def property_file(params) -> TireCoefficients:
     return load_tire(path)
 
 
+def element_parameter(params, key: str) -> float:
+    """``[multibody.tire] <key>`` of the Magic Formula element (``progressive_rate`` N/m^2,
+    ``low_speed_damping`` N s/m; 0 when missing): a finite number >= 0."""
+    value = params.tables["multibody"]["tire"].get(key, 0.0)
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if not number or not 0.0 <= value < math.inf:
+        raise InputError(
+            params.path, f"multibody.tire.{key}", f"must be a finite number >= 0, got {value!r}"
+        )
+    return float(value)
+
+
+@numba.njit
+def vertical_force(delta, delta_dot, rate, progressive_rate, damping):
+    """The vertical force (N) at deflection ``delta`` (m) and deflection rate relative to the
+    road ``delta_dot`` (m/s): ``max(k delta + k2 delta^2 + c delta_dot, 0)`` with the rate
+    ``k`` (N/m), progressive rate ``k2`` (N/m^2) and damping ``c`` (N s/m); 0 off the ground
+    (``delta <= 0``)."""
+    if delta <= 0.0:
+        return 0.0
+    return max(rate * delta + progressive_rate * delta * delta + damping * delta_dot, 0.0)
+
+
 # --- the compiled parts --------------------------------------------------------------------
-
-
-@intrinsic
-def double_pointer(typingctx, address):
-    """The integer ``address`` as a ``double*`` (LLVM ``inttoptr``), for ``numba.carray``."""
-    if not isinstance(address, types.Integer):
-        return None
-    signature = types.CPointer(types.float64)(address)
-
-    def codegen(context, builder, sig, args):
-        return builder.inttoptr(args[0], context.get_value_type(sig.return_type))
-
-    return signature, codegen
-
-
-@intrinsic
-def address_of(typingctx, pointer):
-    """A ``void*`` as an integer (LLVM ``ptrtoint``), to compare with a baked address."""
-    if not isinstance(pointer, types.RawPointer | types.CPointer):
-        return None
-    signature = types.intp(pointer)
-
-    def codegen(context, builder, sig, args):
-        return builder.ptrtoint(args[0], context.get_value_type(types.intp))
-
-    return signature, codegen
 
 
 def compile_formula(c: TireCoefficients):
@@ -213,6 +241,24 @@ def compile_lengths(c: TireCoefficients):
     return lengths
 
 
+def compile_stiffnesses(c: TireCoefficients):
+    """``stiffnesses(fz, gamma) -> (K_xkappa, |C_Falpha|)``: the formula's slip stiffnesses at
+    zero slip (N per unit slip, N/rad; ``kxk`` and ``kya`` of ``compile_formula``), > 0 where
+    ``fz > 0``."""
+    p = namedtuple("Coefficients", c.values)(**c.values)
+
+    @numba.njit
+    def stiffnesses(fz, gamma):
+        fz0 = p.FNOMIN * p.LFZO
+        dfz = (fz - fz0) / fz0
+        kxk = fz * (p.PKX1 + p.PKX2 * dfz) * math.exp(p.PKX3 * dfz) * p.LKX
+        kya = p.PKY1 * fz0 * math.sin(2 * math.atan(fz / (p.PKY2 * fz0)))
+        kya = kya * (1 - p.PKY3 * abs(gamma * p.LGAY)) * p.LKY
+        return abs(kxk), abs(kya)
+
+    return stiffnesses
+
+
 @numba.njit
 def _relax_one(state, v_slip, speed, sigma, dt):
     a = speed * dt / sigma
@@ -251,9 +297,10 @@ def dof_chains(model: mujoco.MjModel, wheels: list[int]) -> np.ndarray:
 
 
 class MagicFormulaTires:
-    """The four tires' force element on ``data`` (module docstring). ``wheels``, ``spin_dofs``,
-    ``pads`` (mocap ids) and ``right`` (right-hand tire) per tire; ``radius`` R0 (m) and ``rates``
-    k (N/m) per tire; ``half_z`` the pads' half-thickness (m)."""
+    """The four tires' force element on ``data`` (module docstring). ``wheels``, ``spin_dofs``
+    and ``right`` (right-hand tire) per tire; ``radius`` R0 (m), ``rates`` k (N/m) per tire,
+    ``progressive_rate`` k2 (N/m^2) and ``damping`` c (N s/m) of the vertical force;
+    ``low_speed_damping`` k_Vlow0 (N s/m) of the horizontal forces below ``VXLOW``."""
 
     def __init__(
         self,
@@ -263,60 +310,71 @@ class MagicFormulaTires:
         *,
         wheels: list[int],
         spin_dofs: list[int],
-        pads: list[int],
         right: list[bool],
         radius: float,
         rates: list[float],
-        half_z: float,
+        progressive_rate: float,
+        damping: float,
+        low_speed_damping: float,
     ):
         self.coefficients, self.data = c, data
+        self.wheels, self.radius = list(wheels), float(radius)
+        self.vertical = (tuple(float(k) for k in rates), float(progressive_rate), float(damping))
+        self.low_speed_damping = float(low_speed_damping)
         n = len(wheels)
         #: the relaxed slips (kappa, alpha) per tire: the element's state
         self.slips = np.zeros((n, 2))
         #: per tire what the last callback call computed (columns ``HELD``)
         self.held = np.zeros((n, len(HELD)))
+        #: per tire the road under it (columns ``ROAD``), written by the rig side
+        self.road = np.zeros((n, len(ROAD)))
+        #: 1.0: the formula's Fx, Fy, My act; 0.0: the vertical force alone (settling)
+        self.horizontal = np.ones(1)
         self._valid = False  # held is of this run's last forward pass
         mirrored = tuple(bool(r) != (c.side == "right") for r in right)  # the set's other side
         self._callback = _compile_callback(
-            model, data, compile_formula(c), compile_lengths(c), self.slips, self.held,
-            wheels=tuple(wheels), spin=tuple(spin_dofs), pads=tuple(pads), mirrored=mirrored,
-            radius=float(radius), rates=tuple(float(k) for k in rates), half_z=float(half_z),
+            model, data, compile_formula(c), compile_lengths(c), compile_stiffnesses(c), self,
+            wheels=tuple(wheels), spin=tuple(spin_dofs), mirrored=mirrored,
         )  # fmt: skip
-
-    @property
-    def callback(self):
-        """The ``mjcb_passive`` function pointer (``install`` sets it)."""
-        return self._callback.ctypes
+        passive_callbacks.register(self, data, self._callback.address)
 
     def reset(self) -> None:
-        """No deflection: the start of a run."""
+        """No deflection, the road level at 0: the start of a run."""
         self.slips[:] = 0.0
+        self.road[:] = 0.0
         self._valid = False
 
     def before_step(self, dt: float) -> None:
-        """Called once before each physics step: installs the callback and steps the relaxed
-        slips over the previous step ``dt`` (s), with the inputs of its forward pass."""
-        if _installed is not self:
-            install(self)
+        """Called once before each physics step: steps the relaxed slips over the previous step
+        ``dt`` (s), with the inputs of its forward pass."""
         if self._valid:
             relax(self.slips, self.held, dt)
         self._valid = True
 
+    def vertical_reference(self, model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+        """Per tire the deflection (m) and vertical force (N) at the state of ``data`` (its
+        kinematics and ``cvel`` computed), plainly: the module docstring's formulas with
+        ``mj_objectVelocity`` for the wheel centre's velocity."""
+        rates, k2, damping = self.vertical
+        deflection, force = np.zeros(len(self.wheels)), np.zeros(len(self.wheels))
+        velocity = np.zeros(6)  # (angular, linear) at the wheel centre, world axes
+        for i, body in enumerate(self.wheels):
+            spin_axis = self.data.xmat[body].reshape(3, 3)[:, 1]
+            down = np.array([0.0, 0.0, 1.0]) - spin_axis[2] * spin_axis
+            down /= np.linalg.norm(down)
+            height, rate, slope = self.road[i]
+            loaded_radius = (self.data.xpos[body, 2] - height) / down[2]
+            mujoco.mj_objectVelocity(model, self.data, mujoco.mjtObj.mjOBJ_XBODY, body, velocity, 0)
+            road_rate = rate + slope * velocity[3]
+            deflection[i] = self.radius - loaded_radius
+            deflection_rate = (road_rate - velocity[5]) / down[2]
+            force[i] = vertical_force(deflection[i], deflection_rate, rates[i], k2, damping)
+        return deflection, force
 
-_installed: MagicFormulaTires | None = None
 
-
-def install(tires: MagicFormulaTires | None) -> None:
-    """Make ``tires``' callback MuJoCo's passive-force callback (None: remove it)."""
-    global _installed
-    mujoco.set_mjcb_passive(None if tires is None else tires.callback)
-    _installed = tires
-
-
-def _compile_callback(
-    model, data, mf, lengths, slips, held, *, wheels, spin, pads, mirrored, radius, rates, half_z
-):  # fmt: skip
-    """The cfunc ``passive(m, d)`` for ``data`` only (module docstring)."""
+def _compile_callback(model, data, mf, lengths, stiffnesses, tires, *, wheels, spin, mirrored):
+    """The cfunc ``passive(m, d)`` on ``data``'s arrays (module docstring; ``passive_callbacks``
+    calls it for ``data`` only), with the arrays and parameters of ``tires``."""
 
     def field(array):  # (address, shape) of a float64 array that does not move
         assert array.dtype == np.float64 and array.flags.c_contiguous
@@ -328,9 +386,12 @@ def _compile_callback(
         field(data.cvel),
         field(data.subtree_com),
     )
-    QVEL, MOCAP, CDOF = field(data.qvel), field(data.mocap_pos), field(data.cdof)
-    QFRC, SLIPS, HELD_ = field(data.qfrc_passive), field(slips), field(held)
-    DATA = data._address
+    QVEL, CDOF, QFRC = field(data.qvel), field(data.cdof), field(data.qfrc_passive)
+    SLIPS, HELD_, ROAD_ = field(tires.slips), field(tires.held), field(tires.road)
+    SWITCH = field(tires.horizontal)
+    radius = tires.radius
+    rates, k2, damping = tires.vertical
+    k_vlow, v_low = tires.low_speed_damping, tires.coefficients.values["VXLOW"]
     chains = dof_chains(model, list(wheels))  # a global array: numba freezes it
     roots = tuple(int(model.body_rootid[b]) for b in wheels)
     n = len(wheels)
@@ -341,11 +402,10 @@ def _compile_callback(
 
     @numba.cfunc("void(voidptr, voidptr)")
     def passive(model_ptr, data_ptr):
-        if address_of(data_ptr) != DATA:
-            return
         xpos, xmat, cvel, com = view(XPOS), view(XMAT), view(CVEL), view(COM)
-        qvel, mocap, cdof, qfrc = view(QVEL), view(MOCAP), view(CDOF), view(QFRC)
-        state, out = view(SLIPS), view(HELD_)
+        qvel, cdof, qfrc = view(QVEL), view(CDOF), view(QFRC)
+        state, out, road, switch = view(SLIPS), view(HELD_), view(ROAD_), view(SWITCH)
+        horizontal = switch[0]
         for i in range(n):
             b = wheels[i]
             px, py, pz = xpos[b, 0], xpos[b, 1], xpos[b, 2]
@@ -357,34 +417,45 @@ def _compile_callback(
             rx, ry, rz = -yz * yx, -yz * yy, 1.0 - yz * yz  # downward radius, unnormalised
             rn = math.sqrt(rx * rx + ry * ry + rz * rz)
             rx, ry, rz = rx / rn, ry / rn, rz / rn
-            rl = (pz - (mocap[pads[i], 2] + half_z)) / rz
+            rl = (pz - road[i, 0]) / rz
             cx, cy, cz = px - rl * rx, py - rl * ry, pz - rl * rz
-            fz = max(rates[i] * (radius - rl), 0.0)
             gamma = math.asin(yz)
             root = roots[i]
             ox, oy, oz = px - com[root, 0], py - com[root, 1], pz - com[root, 2]
             wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]
             vxw = cvel[b, 3] + wy * oz - wz * oy
             vyw = cvel[b, 4] + wz * ox - wx * oz
+            vzw = cvel[b, 5] + wx * oy - wy * ox
+            delta = radius - rl
+            delta_dot = (road[i, 1] + road[i, 2] * vxw - vzw) / rz
+            fz = vertical_force(delta, delta_dot, rates[i], k2, damping)
             vx = vxw * hx + vyw * hy
             vy = vxw * lx + vyw * ly
             sigma_k, sigma_a = lengths(fz, gamma)
-            fx, fy, my = mf(state[i, 0], state[i, 1], gamma, fz, vx, mirrored[i])
-            out[i, 0], out[i, 1], out[i, 2] = qvel[spin[i]] * rl - vx, vy, abs(vx)
+            v_sx = qvel[spin[i]] * rl - vx
+            kappa, alpha = state[i, 0], state[i, 1]
+            if abs(vx) < v_low and fz > 0.0:  # the low-speed damping (module docstring)
+                fade = k_vlow * 0.5 * (1.0 + math.cos(math.pi * abs(vx) / v_low))
+                k_kappa, c_alpha = stiffnesses(fz, gamma)
+                kappa += fade * v_sx / k_kappa
+                alpha += fade * vy / c_alpha
+            fx, fy, my = mf(kappa, alpha, gamma, fz, vx, mirrored[i])
+            fx, fy, my = horizontal * fx, horizontal * fy, horizontal * my
+            out[i, 0], out[i, 1], out[i, 2] = v_sx, vy, abs(vx)
             out[i, 3], out[i, 4], out[i, 5] = sigma_k, sigma_a, fz
-            out[i, 6], out[i, 7], out[i, 8] = fx, fy, my
+            out[i, 6], out[i, 7], out[i, 8], out[i, 9] = fx, fy, my, delta
             # the road's force at c and My about y_W, as a wrench about the root's subtree CoM
             fwx, fwy = fx * hx + fy * lx, fx * hy + fy * ly
             ax, ay, az = cx - com[root, 0], cy - com[root, 1], cz - com[root, 2]
-            tx = -az * fwy + my * lx
-            ty = az * fwx + my * ly
+            tx = ay * fz - az * fwy + my * lx
+            ty = az * fwx - ax * fz + my * ly
             tz = ax * fwy - ay * fwx
             for j in chains[i]:
                 if j < 0:
                     break
                 qfrc[j] += (
                     cdof[j, 0] * tx + cdof[j, 1] * ty + cdof[j, 2] * tz
-                    + cdof[j, 3] * fwx + cdof[j, 4] * fwy
+                    + cdof[j, 3] * fwx + cdof[j, 4] * fwy + cdof[j, 5] * fz
                 )  # fmt: skip
 
     return passive

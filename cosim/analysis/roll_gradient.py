@@ -1,0 +1,71 @@
+"""The multibody car's roll gradient (deg of body roll per g of lateral acceleration): predicted
+from its K&C (``cosim.kinematics``) and measured on a steady circle.
+
+Prediction, per axle at design height: the wheel rate k_w (parallel travel, the K&C sweep's
+slope at design) plus the anti-roll bar's rate in roll (``[multibody.<axle>.anti_roll_bar]``,
+``strut_elements``), in series with the tire's vertical rate k_t: k = (k_w + k_arb) k_t /
+(k_w + k_arb + k_t); the axle's roll stiffness K_phi = k t^2 / 2 (N m/rad, t the track). The
+roll axis joins the front and rear roll centres (the sweep's front-view roll centre heights at
+design); at the CG, a from the front axle on the wheelbase L, it is h_ra = h_f + (h_r - h_f) a /
+L high, and the sprung mass m_s (its CG at ``cg_height``) rolls about it on the arm h = cg_height
+- h_ra. One g of lateral acceleration gives the roll moment m_s g h, and the rolled sprung mass's
+weight adds m_s g h phi, so phi per g = m_s g h / (K_phi_f + K_phi_r - m_s g h) (rad).
+
+Measurement: the record's ``roll`` (rad, right side down positive) over its lateral acceleration
+(m/s^2, positive to the left): on a left-hand circle both are positive, on a right-hand one both
+negative, so the gradient is positive either way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cosim.kinematics import N_POSES, corner_sweep
+from cosim.params import ParameterSet
+from cosim.twin import GRAVITY
+from cosim.vehicle.geometry import AXLES
+from cosim.vehicle.strut_elements import anti_roll_bar
+
+#: the corner of each axle the K&C sweep runs (the right side mirrors the left)
+SWEPT = {"front": "fl", "rear": "rl"}
+
+
+@dataclass(frozen=True)
+class RollPrediction:
+    roll_stiffness: dict[str, float]  # N m/rad per axle, tires in series
+    roll_centre_height: dict[str, float]  # m above the ground per axle, at design
+    roll_arm: float  # m, CG height above the roll axis at the CG
+    sprung_mass: float  # kg
+    gradient_deg_per_g: float
+
+
+def predicted(params: ParameterSet) -> RollPrediction:
+    """The roll gradient of ``params``' multibody car from its K&C (module docstring)."""
+    mb = params.tables["multibody"]
+    stiffness, centre = {}, {}
+    mid = N_POSES // 2
+    for a in AXLES:
+        sweep = corner_sweep(params, SWEPT[a])
+        bar = anti_roll_bar(mb[a], a, params.path)
+        wheel = float(sweep["wheel_rate_Npm"][mid]) + (bar.roll_rate if bar else 0.0)
+        tire = params[f"tire_rate_{a}"]
+        track = 2.0 * abs(mb[a]["wheel_centre"][1])
+        stiffness[a] = wheel * tire / (wheel + tire) * track**2 / 2.0
+        centre[a] = float(sweep["roll_centre_mm"][mid]) / 1e3
+    a_front = mb["front"]["wheel_centre"][0]
+    wheelbase = a_front - mb["rear"]["wheel_centre"][0]
+    axis = centre["front"] + (centre["rear"] - centre["front"]) * a_front / wheelbase
+    arm = params["cg_height"] - axis
+    mass = params["sprung_mass"]
+    moment = mass * GRAVITY * arm
+    gradient = moment / (sum(stiffness.values()) - moment)
+    return RollPrediction(stiffness, centre, arm, mass, math.degrees(gradient))
+
+
+def measured(lateral_acceleration, roll) -> float:
+    """The roll gradient (deg/g) of a steady stretch of a record: mean ``roll`` (rad) over mean
+    ``lateral_acceleration`` (m/s^2) in g."""
+    return math.degrees(float(np.mean(roll))) / (float(np.mean(lateral_acceleration)) / GRAVITY)
