@@ -4,11 +4,14 @@ hydraulic actuators and with the LQR. The car's footprint (its CG track, yaw and
 inside the lanes (``path.DoubleLaneChange.clearance``), the record must hold roll, the tire loads
 and the actuator forces, the active controllers must act, and every tire must keep its load.
 
-Known failure (strict xfail: it flags the day the car passes): at 60 km/h the track's reference
-line (``DoubleLaneChange.reference_line``, peak curvature 0.0365 1/m) asks for v^2 kappa = 1.03 g,
-more than this car's tires give (the Magic Formula set's lateral peak mu_y falls from 1.15 at
-1 kN to 0.95 at 6.5 kN, and the outer tires carry 6.5-7 kN in the swerve); the car saturates
-at its rear in the first swerve and spins, passive and actively suspended alike."""
+The reference line (``DoubleLaneChange.reference_line``: least peak curvature with the
+footprint 0.03 m inside every lane, 0.0222 1/m, v^2 kappa = 0.63 g at 60 km/h) is what makes
+it possible: the quintic line between lane centres asked 1.03 g, more than this car's tires
+give (the Magic Formula set's lateral peak mu_y falls from 1.15 at 1 kN to 0.95 at 6.5 kN),
+and the car spun in the first swerve. The scenarios' drivers model the car's understeer
+near the limit (0.006 rad per m/s^2), steer with gain 5 and at up to 20 rad/s; the margins
+are thin (a few cm at the lane 3 exit), so the checks are near the edge of what this car does.
+"""
 
 from __future__ import annotations
 
@@ -69,7 +72,6 @@ def test_lane_change_records_roll_loads_and_forces(lane_change):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="60 km/h exceeds the car's grip on the line: it spins")
 def test_lane_change_stays_inside_the_cones(lane_change):
     name, track, clearance, c, loads, _ = _outcome(lane_change)
     assert c["x"][-1] > track.lanes[-1].x_end  # through the whole track

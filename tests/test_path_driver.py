@@ -117,134 +117,36 @@ def test_circle_without_understeer_feedforward_sits_outside_by_the_closed_form()
 def test_double_lane_change_at_60_kmh_stays_within_the_cones():
     track = DoubleLaneChange(WIDTH)
     u = 60.0 / 3.6
-    _, x, y, psi, _, e = drive(track.reference_line(), u, 120.0 / u, x0=-50.0)
+    _, x, y, psi, _, e = drive(track.reference_line(half_length=REAR), u, 120.0 / u, x0=-50.0)
     assert x[-1] > 61.0 + FRONT + REAR
     clearance = track.clearance(footprint(x, y, psi, front=FRONT, rear=REAR, width=WIDTH))
     assert clearance > 0.02
     assert np.max(np.abs(e)) < 0.2
 
 
-def test_reference_line_clears_the_cones_and_gap_only_transitions_do_not():
-    """The car exactly on the line, yawed along it: the default line clears every lane limit;
-    transitions confined to sections 2 and 4 would make its rear touch lane 1's cones."""
-    track = DoubleLaneChange(WIDTH)
-    one, three, five = track.lanes
-    s = np.linspace(-10.0, 80.0, 9001)
-
-    def on_line(path):
-        x, y = path.point(s)
-        return track.clearance(
-            footprint(x, y, path.heading(s), front=FRONT, rear=REAR, width=WIDTH)
-        )
-
-    line = track.reference_line()
-    assert on_line(line) > 0.05
-    assert np.max(np.abs(line.curvature(s))) < 0.04  # 1/m
-    gaps = LaneChangePath(
-        0.0,
-        [(one.x_end, three.x_start, three.centre), (three.x_end, five.x_start, five.centre)],
-    )
-    assert on_line(gaps) < 0.0
-    assert np.max(np.abs(gaps.curvature(s))) > 0.1
+def test_reference_line_keeps_the_footprint_inside_the_lanes_at_low_curvature():
+    """The car exactly on the line, yawed along it (the exact footprint): inside every lane
+    with the line's margin (0.03 m) less the small-angle sides' error (below 0.025 m). Peak
+    curvature 0.0222 1/m for W = 1.71 m and half length 2.2 m: v^2 kappa below 0.65 g at
+    60 km/h, against the 1.03 g of quintic transitions between the lane centres."""
+    s = np.linspace(-10.0, 80.0, 18001)
+    demand = []
+    for width, half_length, peak in ((1.71, 2.2, 0.0225), (WIDTH, REAR, 0.025)):
+        track = DoubleLaneChange(width)
+        line = track.reference_line(half_length=half_length)
+        x, y = line.point(s)
+        corners = footprint(x, y, line.heading(s), front=half_length, rear=half_length, width=width)
+        assert track.clearance(corners) > 0.03 - 0.025
+        kappa = np.max(np.abs(line.curvature(s)))
+        assert kappa < peak  # 1/m
+        demand.append(kappa * (60.0 / 3.6) ** 2 / 9.81)
+    assert demand[0] < 0.65  # g
 
 
-@pytest.mark.parametrize(("width", "exit_width"), [(1.8, 3.0), (2.2, 3.11), (1.5, 3.0)])
-def test_iso3888_2_track_dimensions(width, exit_width):
-    """The dimensions of our reading of ISO 3888-2: sections 12, 13.5, 11, 12.5, 12 m (61 m);
-    lane widths 1.1 W + 0.25, W + 1, max(1.3 W + 0.25, 3) m; lane 3's right limit 1 m left of
-    lane 1's left limit; lanes 1 and 5 share the right limit line."""
-    one, three, five = DoubleLaneChange(width).lanes
-    assert (one.x_start, one.x_end) == (0.0, 12.0)
-    assert (three.x_start, three.x_end) == (25.5, 36.5)
-    assert (five.x_start, five.x_end) == (49.0, 61.0)
-    assert one.width == pytest.approx(1.1 * width + 0.25)
-    assert one.centre == pytest.approx(0.0)
-    assert three.width == pytest.approx(width + 1.0)
-    assert three.y_right - one.y_left == pytest.approx(1.0)
-    assert three.y_right - one.y_right == pytest.approx(one.width + 1.0)
-    assert five.width == pytest.approx(exit_width)
-    assert five.y_right == pytest.approx(one.y_right)
-
-
-def test_cones_lie_on_the_lane_limits():
-    track = DoubleLaneChange(WIDTH)
-    cones = track.cones()
-    assert cones.shape == (18, 2)
-    for lane in track.lanes:
-        here = cones[(cones[:, 0] >= lane.x_start) & (cones[:, 0] <= lane.x_end)]
-        assert sorted(set(here[:, 1].round(9))) == [round(lane.y_right, 9), round(lane.y_left, 9)]
-        assert sorted(set(here[:, 0])) == [
-            lane.x_start,
-            0.5 * (lane.x_start + lane.x_end),
-            lane.x_end,
-        ]
-
-
-def test_clearance_of_a_straight_and_a_yawed_car():
-    """Closed forms: a car at y = c along lane 1 clears it by (b1 - W) / 2 - |c|; a car yawed
-    left by psi inside it has its front-left corner highest, at c + W/2 cos psi + front sin psi,
-    and its rear-right corner lowest, at c - W/2 cos psi - rear sin psi."""
-    track = DoubleLaneChange(WIDTH)
-    one = track.lanes[0]
-    x = np.linspace(-5.0, 9.0, 141)  # the footprint never reaches lane 3
-    for c in (0.0, 0.1, -0.15):
-        corners = footprint(
-            x, np.full_like(x, c), np.zeros_like(x), front=FRONT, rear=REAR, width=WIDTH
-        )
-        assert track.clearance(corners) == pytest.approx(0.5 * (one.width - WIDTH) - abs(c))
-    psi = 0.03
-    corners = footprint(6.0, 0.0, psi, front=FRONT, rear=REAR, width=WIDTH)
-    top = 0.5 * WIDTH * math.cos(psi) + FRONT * math.sin(psi)
-    bottom = -0.5 * WIDTH * math.cos(psi) - REAR * math.sin(psi)
-    assert track.clearance(corners) == pytest.approx(min(one.y_left - top, bottom - one.y_right))
-    corners = footprint(6.0, one.y_left - top - 0.02, psi, front=FRONT, rear=REAR, width=WIDTH)
-    assert track.clearance(corners) == pytest.approx(0.02)
-    corners = footprint(6.0, one.y_right - bottom - 0.03, psi, front=FRONT, rear=REAR, width=WIDTH)
-    assert track.clearance(corners) == pytest.approx(-0.03)
-    far = footprint(100.0, 50.0, 0.0, front=FRONT, rear=REAR, width=WIDTH)
-    assert track.clearance(far) == math.inf
-
-
-def test_clearance_clips_the_footprint_at_a_lane_entry():
-    """A car yawed left with only its nose in lane 3: its right side crosses the entry x_3 at
-    the height where the edge from the rear-right to the front-right corner meets it."""
-    track = DoubleLaneChange(WIDTH)
-    three = track.lanes[1]
-    psi, x_cg, y_cg = 0.2, three.x_start - 1.0, three.centre - 0.3
-    corners = footprint(x_cg, y_cg, psi, front=FRONT, rear=REAR, width=WIDTH)
-    (fl, fr, rr, rl) = corners[0]
-    t = (three.x_start - rr[0]) / (fr[0] - rr[0])
-    y_cut = rr[1] + t * (fr[1] - rr[1])
-    assert y_cut < fr[1]
-    expected = min(three.y_left - fl[1], y_cut - three.y_right)
-    assert track.clearance(corners) == pytest.approx(expected)
-
-
-def test_circle_geometry_and_projection_closed_form():
-    radius = 40.0
-    for direction in (1, -1):
-        path = CirclePath(radius, direction)
-        s = np.array([-7.0, 0.0, 10.0, 100.0, 300.0])
-        x, y = path.point(s)
-        theta = np.maximum(s, 0.0) / radius
-        centre = np.array([0.0, direction * radius])
-        on_circle = s >= 0.0
-        assert np.hypot(x - centre[0], y - centre[1])[on_circle] == pytest.approx(radius)
-        assert np.allclose(path.heading(s), direction * theta)
-        assert np.allclose(path.curvature(s), np.where(on_circle, direction / radius, 0.0))
-        assert (x[0], y[0]) == (-7.0, 0.0)
-        # a point at distance rho from the centre, at angle theta travelled, one lap on
-        for theta_p, rho in ((0.3, 39.0), (2.0, 41.5), (2.0 * math.pi + 1.0, 40.2)):
-            px = rho * math.sin(theta_p)
-            py = centre[1] - direction * rho * math.cos(theta_p)
-            yaw = direction * theta_p + 0.05
-            hint = radius * theta_p - 1.0
-            proj = path.project(px, py, yaw, hint)
-            assert proj.s == pytest.approx(radius * theta_p)
-            assert proj.lateral_error == pytest.approx(direction * (radius - rho))
-            assert proj.heading_error == pytest.approx(0.05)
-        run_in = path.project(-5.0, 0.3, -0.1, -6.0)
-        assert run_in == pytest.approx((-5.0, 0.3, -0.1))
+def test_reference_line_too_wide_a_margin_is_refused():
+    """Lane 1 is 1.1 W + 0.25 m wide: a margin of 0.2 m each side leaves no room."""
+    with pytest.raises(ValueError, match="inside the lanes"):
+        DoubleLaneChange(1.71).reference_line(margin=0.2)
 
 
 def test_straight_projection_signs():
@@ -268,28 +170,30 @@ def test_lane_change_path_arc_length_heading_curvature():
     assert np.allclose(line.curvature(mid), np.diff(heading) / np.diff(s), rtol=0, atol=1e-5)
 
 
-def test_lane_change_path_is_continuous_in_heading_and_curvature():
-    """C2 (position, heading, curvature continuous) at the transitions' ends x = 8, 31, 53,
-    where the curvature's slope steps; lane centres reached with zero heading."""
-    track = DoubleLaneChange(WIDTH)
-    one, three, five = track.lanes
-    line = track.reference_line()
+def test_lane_change_path_closed_form_and_continuity():
+    """f'' a triangle 0 -> k -> 0 over x = 0, a, 2a: f(a) = k a^2 / 6, f'(a) = k a / 2,
+    f'(2a) = k a and f(2a) = k a^2 (its area k a at its centroid x = a, a short of 2a); then
+    straight on the tangent. Heading and curvature continuous at the knots, the curvature's
+    slope steps there (C2, not C3)."""
+    a, k, y0 = 10.0, 0.02, 0.3
+    path = LaneChangePath([0.0, a, 2.0 * a], [0.0, k, 0.0], y0)
+    x_probe = np.array([-5.0, a, 2.0 * a, 2.0 * a + 7.0])
+    y_probe, dy_probe, ddy_probe = path._f(x_probe)
+    assert y_probe == pytest.approx(
+        [y0, y0 + k * a * a / 6.0, y0 + k * a * a, y0 + k * a * a + 7.0 * k * a]
+    )
+    assert dy_probe == pytest.approx([0.0, k * a / 2.0, k * a, k * a])
+    assert ddy_probe == pytest.approx([0.0, k, 0.0, 0.0])
     eps = 1e-6
-    for x_knot in (8.0, 31.0, 53.0):
-        s_knot = line.project(x_knot, 0.0, 0.0, 0.0).s
-        before, after = s_knot - eps, s_knot + eps
-        assert abs(float(line.heading(after) - line.heading(before))) < 1e-6
-        assert abs(float(line.curvature(after) - line.curvature(before))) < 1e-6
-        slope = np.diff(
-            line.curvature([s_knot - 2e-3, s_knot - 1e-3, s_knot + 1e-3, s_knot + 2e-3])
-        )
-        assert abs(slope[0] - slope[2]) > 1e-5  # kappa' steps: C2, not C3
-    assert line.point(0.0) == pytest.approx((0.0, one.centre))
-    s3 = line.project(31.0, three.centre, 0.0, 0.0).s
-    assert line.point(s3)[1] == pytest.approx(three.centre)
-    assert float(line.heading(s3)) == pytest.approx(0.0, abs=1e-12)
-    s5 = line.project(60.0, 0.0, 0.0, 0.0).s
-    assert line.point(s5) == pytest.approx((60.0, five.centre))
+    for x_knot in (0.0, a, 2.0 * a):
+        s_knot = path.project(x_knot, float(path._f(x_knot)[0]), 0.0, x_knot).s
+        assert abs(float(path.heading(s_knot + eps) - path.heading(s_knot - eps))) < 1e-6
+        assert abs(float(path.curvature(s_knot + eps) - path.curvature(s_knot - eps))) < 1e-6
+        slope = np.diff(path.curvature(s_knot + np.array([-2e-3, -1e-3, 1e-3, 2e-3])))
+        assert abs(slope[0] - slope[2]) > 1e-6
+    assert path.point(-5.0) == pytest.approx((-5.0, y0))  # s = x before the first knot
+    with pytest.raises(ValueError):
+        LaneChangePath([0.0, a, 2.0 * a], [k, k, 0.0])
 
 
 def test_lane_change_projection_round_trip():

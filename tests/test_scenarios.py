@@ -25,20 +25,13 @@ def test_every_builtin_scenario_runs_cleanly(name):
 
 @pytest.mark.slow
 def test_braking_on_the_road_transfers_load_by_m_a_h_over_l():
-    """Road mode, 80 -> 0 km/h in 5 s on a flat road: in the steady part of the stop the front
-    tires gain and the rear lose m*a*h/L in total (m, h: mass and CG height of the whole car from
-    the compiled model), and the body pitches nose-down; no pitch moment is imposed."""
+    """Road mode (the road car, Magic Formula tires), 80 -> 0 km/h in 5 s on a flat road: in the
+    steady part of the stop the front tires gain and the rear lose m*a*h/L in total (m, h: mass
+    and CG height of the whole car from the compiled model), and the body pitches nose-down; no
+    pitch moment is imposed. (The contact tire is the rig's: locked by friction brakes, its soft
+    friction rows carry about a fifth of the load, so it cannot brake the car on the road.)"""
     scen, source = scenario.load(
-        "multibody-passive-iso-c-50kmh",
-        [
-            "vehicle.test_mode=road",
-            'road={type="flat"}',
-            "drive.from_kmh=80",
-            "drive.to_kmh=0",
-            "drive.decel_duration=5",
-            "drive.decel_start=1",
-            "sim.duration=5",
-        ],
+        "multibody-road-braking-80kmh", ["drive.decel_start=1", "sim.duration=5"]
     )
     sim = run.build(scen, source)
     plant = sim.plant

@@ -4,11 +4,12 @@ Plant (stepping, command hold and divergence checks: ``cosim.plants.mujoco.Mujoc
 Parts it composes: ``cosim.vehicle.assembly`` (the MJCF and its calibration), ``cosim.vehicle.rig``
 (the pads: four-/seven-post rig, or the road patches under the tires), ``cosim.vehicle.driver``
 (the speed-following driver on the road, called each physics step: its brake torques to the
-motors ``brake_c``, its axle drive torques to ``cosim.vehicle.driveline``),
+friction brakes ``brake_c``, its axle drive torques to ``cosim.vehicle.driveline``),
 ``cosim.vehicle.tire_force`` (the Magic Formula tires on the rig and the road, when the parameter
 set chooses them: the road under each tire is written into it and its relaxed slips are stepped
-before each physics step), ``cosim.vehicle.strut`` (the
-motion-ratio table between strut and wheel-centre forces), ``cosim.vehicle.path_following``
+before each physics step), ``cosim.vehicle.strut_elements`` (the stops, damper tables and
+anti-roll bars the parameter set has), ``cosim.vehicle.strut`` (the motion-ratio table between
+strut and wheel-centre forces), ``cosim.vehicle.path_following``
 (with ``path_driver``: the steering driver on a reference path, called each physics step before
 the speed driver, which then follows the CG's speed along its yaw instead of its world-x speed).
 ``lockstep_group`` steps many of these plants in one ``mujoco.batch.Batch``

@@ -18,11 +18,11 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from scipy.optimize import linprog
 
-_GAUSS_T, _GAUSS_W = np.polynomial.legendre.leggauss(24)  # arc-length quadrature on [-1, 1]
+_GAUSS_T, _GAUSS_W = np.polynomial.legendre.leggauss(8)  # arc length on [-1, 1], per interval
 _NEWTON_TOL = 1e-12  # m
 _NEWTON_ITERATIONS = 30
-_GUESS_POINTS = 65  # per transition, for the first guess of x(s)
 
 
 class Projection(NamedTuple):
@@ -110,70 +110,79 @@ class CirclePath:
         return _projection(s, lateral, yaw, heading)
 
 
-def _quintic(u):
-    """The transition 10u^3 - 15u^4 + 6u^5 from 0 to 1 on u in [0, 1] and its first two
-    derivatives: zero slope and curvature at both ends."""
-    u = np.clip(u, 0.0, 1.0)
-    q = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
-    dq = 30.0 * u * u * (1.0 - u) ** 2
-    ddq = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
-    return q, dq, ddq
+def _spline_knots(x, ddy, y0: float):
+    """f and f' at the knots ``x`` of the C2 cubic spline whose f'' is linear between the
+    knots through ``ddy`` (its columns, if a matrix: the spline is linear in ddy), f = y0 and
+    f' = 0 at the first knot."""
+    d = np.diff(x).reshape((-1,) + (1,) * (np.ndim(ddy) - 1))
+    k0, k1 = ddy[:-1], ddy[1:]
+    dy = np.concatenate((np.zeros_like(ddy[:1]), np.cumsum(0.5 * d * (k0 + k1), axis=0)))
+    rise = d * dy[:-1] + d * d * (k0 / 3.0 + k1 / 6.0)
+    y = y0 + np.concatenate((np.zeros_like(ddy[:1]), np.cumsum(rise, axis=0)))
+    return y, dy
 
 
 class LaneChangePath:
-    """The path y = f(x): lateral position ``y0`` (m) joined to the next lateral positions by
-    quintic transitions ``(x_start, x_end, y_end)`` (m, in order, not overlapping), y constant
-    between them, before the first and after the last. Position, heading and curvature are
-    continuous everywhere (the curvature's slope steps at a transition's ends). s = x before the
-    first transition; beyond, s exceeds x by the transitions' extra length (Gauss-Legendre).
+    """The path y = f(x) whose second derivative f'' is piecewise linear through ``ddy`` (1/m)
+    at the knots ``x`` (m, increasing; ``ddy`` zero at the first and last), f = ``y0`` and
+    f' = 0 at the first knot: a cubic spline on each interval. Straight before the first knot
+    (y = y0, s = x) and after the last (on its tangent). Position, heading and curvature are
+    continuous everywhere (the curvature's slope steps at the knots). Arc length by
+    Gauss-Legendre on each interval.
     """
 
-    def __init__(self, y0: float, transitions):
-        self._y0 = float(y0)
-        self._transitions = [tuple(map(float, t)) for t in transitions]
-        if not self._transitions:
-            raise ValueError("LaneChangePath needs at least one transition")
-        x_prev = -np.inf
-        for x_start, x_end, _ in self._transitions:
-            if not x_prev <= x_start < x_end:
-                raise ValueError("LaneChangePath transitions must be ordered and not overlap")
-            x_prev = x_end
-        # (s, x) along the transitions: Newton's first guess for x(s)
-        x_tab = np.concatenate([np.linspace(a, b, _GUESS_POINTS) for a, b, _ in self._transitions])
-        self._guess_x, self._guess_s = x_tab, self._s_of_x(x_tab)
+    def __init__(self, x, ddy, y0: float = 0.0):
+        self._x = np.asarray(x, dtype=float)
+        self._k = np.asarray(ddy, dtype=float)
+        if (
+            self._x.ndim != 1
+            or self._x.shape != self._k.shape
+            or self._x.size < 2
+            or np.any(np.diff(self._x) <= 0.0)
+            or self._k[0] != 0.0
+            or self._k[-1] != 0.0
+        ):
+            raise ValueError(
+                "LaneChangePath needs increasing knots x and f'' at them, zero at both ends"
+            )
+        self._y, self._dy = _spline_knots(self._x, self._k, float(y0))
+        self._s = self._x[0] + np.concatenate(([0.0], np.cumsum(self._interval_lengths())))
+
+    def _interval_lengths(self):
+        a, b = self._x[:-1], self._x[1:]
+        half = 0.5 * (b - a)
+        nodes = (a + half)[:, None] + half[:, None] * _GAUSS_T
+        return half * (np.sqrt(1.0 + self._f(nodes)[1] ** 2) @ _GAUSS_W)
 
     def _f(self, x):
         """f(x), f'(x), f''(x)."""
         x = np.asarray(x, dtype=float)
-        y, dy, ddy = np.full_like(x, self._y0), np.zeros_like(x), np.zeros_like(x)
-        y_from = self._y0
-        for x_start, x_end, y_to in self._transitions:
-            length, rise = x_end - x_start, y_to - y_from
-            q, dq, ddq = _quintic((x - x_start) / length)
-            y = y + rise * q
-            dy = dy + rise / length * dq
-            ddy = ddy + rise / length**2 * ddq
-            y_from = y_to
-        return y, dy, ddy
+        xk, k = self._x, self._k
+        i = np.minimum(np.maximum(np.searchsorted(xk, x, side="right") - 1, 0), xk.size - 2)
+        h = np.minimum(np.maximum(x, xk[0]), xk[-1]) - xk[i]
+        slope = (k[i + 1] - k[i]) / (xk[i + 1] - xk[i])  # f''' on the interval
+        ddy = k[i] + slope * h
+        dy = self._dy[i] + h * (k[i] + 0.5 * slope * h)
+        y = self._y[i] + h * (self._dy[i] + h * (0.5 * k[i] + slope * h / 6.0))
+        beyond = np.maximum(x - xk[-1], 0.0)  # on the last knot's tangent
+        return y + beyond * dy, dy, ddy
 
     def _s_of_x(self, x):
-        """Arc length from x = 0 (exact for x before the first transition)."""
+        """Arc length from x = 0 (s = x before the first knot)."""
         x = np.asarray(x, dtype=float)
-        s = x.copy()
-        for x_start, x_end, _ in self._transitions:
-            lo = np.full_like(x, x_start)
-            hi = np.clip(x, x_start, x_end)
-            half = 0.5 * (hi - lo)
-            nodes = (lo + half)[..., None] + half[..., None] * _GAUSS_T
-            slope2 = self._f(nodes)[1] ** 2
-            extra = slope2 / (np.sqrt(1.0 + slope2) + 1.0)  # sqrt(1 + f'^2) - 1
-            s = s + half * (extra @ _GAUSS_W)
-        return s
+        xk = self._x
+        i = np.minimum(np.maximum(np.searchsorted(xk, x, side="right") - 1, 0), xk.size - 2)
+        lo, hi = xk[i], np.minimum(np.maximum(x, xk[0]), xk[-1])
+        half = 0.5 * (hi - lo)
+        nodes = (lo + half)[..., None] + half[..., None] * _GAUSS_T
+        inside = half * (np.sqrt(1.0 + self._f(nodes)[1] ** 2) @ _GAUSS_W)
+        before = np.minimum(x - xk[0], 0.0)
+        beyond = np.maximum(x - xk[-1], 0.0) * np.sqrt(1.0 + self._dy[-1] ** 2)
+        return self._s[i] + inside + before + beyond
 
     def _x_of_s(self, s):
         s = np.asarray(s, dtype=float)
-        s_tab, x_tab = self._guess_s, self._guess_x
-        x = np.interp(s, s_tab, x_tab) + (s - np.clip(s, s_tab[0], s_tab[-1]))
+        x = np.interp(s, self._s, self._x) + (s - np.clip(s, self._s[0], self._s[-1]))
         for _ in range(_NEWTON_ITERATIONS):
             step = (self._s_of_x(x) - s) / np.sqrt(1.0 + self._f(x)[1] ** 2)
             x = x - step
@@ -214,6 +223,12 @@ class LaneChangePath:
 ISO3888_2_SECTION_LENGTHS = (12.0, 13.5, 11.0, 12.5, 12.0)  # m
 ISO3888_2_LANE_OFFSET = 1.0  # m, section 1's left limit to section 3's right limit
 ISO3888_2_MIN_EXIT_WIDTH = 3.0  # m, section 5
+# the reference line (``DoubleLaneChange.reference_line``)
+LINE_START, LINE_END = -10.0, 72.0  # m, its first and last knots
+LINE_KNOT_SPACING = 0.25  # m
+#: 1/m^2: at 60 km/h, 0.1 1/m/s, about 4 rad/s at a 15.9:1 steering wheel for L = 2.6 m
+LINE_CURVATURE_SLOPE = 0.006
+LINE_PEAK_SLACK = 0.01  # the share of the least peak curvature given up for smoothness
 
 
 class Lane(NamedTuple):
@@ -279,18 +294,76 @@ class DoubleLaneChange:
             ]
         )
 
-    def reference_line(self, reach: float = 4.0) -> LaneChangePath:
-        """A smooth line through the lanes: a quintic transition from the centre of lane 1,
-        ``reach`` (m) before its end, to the centre of lane 3 at its middle, and a second from
-        there to the centre of lane 5, ``reach`` after its start; straight before and after.
-        Reaching into the lanes lowers the line's curvature well below that of transitions
-        confined to sections 2 and 4, across which a car of ordinary length, on the line and
-        yawed along it, would touch lane 1's cones as its rear swings out."""
-        one, three, five = self.lanes
-        middle = 0.5 * (three.x_start + three.x_end)
-        swerve = (one.x_end - reach, middle, three.centre)
-        back = (middle, five.x_start + reach, five.centre)
-        return LaneChangePath(one.centre, [swerve, back])
+    def reference_line(self, half_length: float = 2.3, margin: float = 0.03) -> LaneChangePath:
+        """The CG line of least peak curvature through the track for a car ``half_length``
+        (m) long on each side of its CG and ``vehicle_width`` wide, yawed along the line: its
+        footprint stays ``margin`` (m) inside every lane's limits. Computed once, by linear
+        programming (``scipy.optimize.linprog``) on a ``LaneChangePath`` with knots every
+        ``LINE_KNOT_SPACING`` from ``LINE_START`` to ``LINE_END``, starting straight on lane 1's
+        centre and ending straight where it will in lane 5; the footprint's sides are taken on
+        the line's tangent with the small-angle yaw (sin psi = f', cos psi = 1) at every knot,
+        across each lane's length and at its ends. The curvature's slope is held below
+        ``LINE_CURVATURE_SLOPE``; among the lines within ``LINE_PEAK_SLACK`` of the least peak,
+        the one with the least turning (the integral of |kappa| ds, rad) plus total variation of
+        its curvature (1/m): no needless wiggles where the lanes leave room. The best line is near
+        constant-curvature arcs joined by linear (clothoid) ramps; it moves a little right in
+        lane 1 before the swerve and uses each lane's width.
+
+        For W = 1.71 m, half length 2.3 m and margin 0.03 m: peak curvature 0.0222 1/m, v^2 kappa
+        = 0.63 g at 60 km/h (quintic transitions between the lane centres, reaching 4 m into
+        lanes 1 and 5, asked 0.0365 1/m, 1.03 g); the exact footprint (yawed) on the line
+        clears the lanes by 0.01 m, the small-angle sides being a little optimistic."""
+        w = self.vehicle_width
+        x = np.arange(LINE_START, LINE_END + 0.5 * LINE_KNOT_SPACING, LINE_KNOT_SPACING)
+        n = x.size
+        y0 = self.lanes[0].centre
+        y, dy = _spline_knots(x, np.eye(n), 0.0)  # f, f' at the knots: linear in f''
+        rows, bounds = [], []
+        for lane in self.lanes:
+            for i in range(n):  # the CG at knot i; a: along the car from it
+                lo, hi = max(-half_length, lane.x_start - x[i]), min(half_length, lane.x_end - x[i])
+                for a in (lo, hi) if lo <= hi else ():
+                    rows.append(y[i] + a * dy[i])
+                    bounds.append(
+                        (lane.y_right - y0 + 0.5 * w + margin, lane.y_left - y0 - 0.5 * w - margin)
+                    )
+        side = np.array(rows)
+        lower, upper = np.array(bounds).T
+        eye = np.eye(n)
+        ramp = eye[1:] - eye[:-1]
+        # variables: f'' at the knots (n), its peak (1), |its steps| (n - 1), |f''| (n)
+        zeros, rows_ = np.zeros, len(side)
+        a_ub = np.block(
+            [
+                [side, zeros((rows_, 1)), zeros((rows_, n - 1)), zeros((rows_, n))],
+                [-side, zeros((rows_, 1)), zeros((rows_, n - 1)), zeros((rows_, n))],
+                [eye, zeros((n, 1)), zeros((n, n - 1)), -eye],
+                [-eye, zeros((n, 1)), zeros((n, n - 1)), -eye],
+                [zeros((n, n)), -np.ones((n, 1)), zeros((n, n - 1)), eye],
+                [ramp, zeros((n - 1, 1)), -np.eye(n - 1), zeros((n - 1, n))],
+                [-ramp, zeros((n - 1, 1)), -np.eye(n - 1), zeros((n - 1, n))],
+            ]
+        )
+        b_ub = np.concatenate([upper, -lower, zeros(3 * n), zeros(2 * (n - 1))])
+        a_eq = np.zeros((3, 3 * n))
+        a_eq[0, 0] = a_eq[1, n - 1] = 1.0  # f'' = 0 at both ends
+        a_eq[2, :n] = dy[-1]  # straight at the end
+        step_max = LINE_CURVATURE_SLOPE * LINE_KNOT_SPACING
+        limits = (
+            [(None, None)] * n + [(0.0, None)] + [(0.0, step_max)] * (n - 1) + [(0.0, None)] * n
+        )
+        peak = np.zeros(3 * n)
+        peak[n] = 1.0
+        first = linprog(peak, a_ub, b_ub, a_eq, np.zeros(3), limits)
+        if not first.success:
+            raise ValueError(f"no line keeps a car this wide {margin} m inside the lanes")
+        limits[n] = (0.0, (1.0 + LINE_PEAK_SLACK) * first.fun)
+        # the turning (sum |f''| h, rad) and the curvature's variation (sum |steps|, 1/m) in m
+        turning = np.concatenate([zeros(n + 1), np.ones(n - 1), np.full(n, LINE_KNOT_SPACING)])
+        best = linprog(turning, a_ub, b_ub, a_eq, np.zeros(3), limits)
+        ddy = best.x[:n]
+        ddy[[0, -1]] = 0.0
+        return LaneChangePath(x, ddy, y0)
 
     def clearance(self, corners) -> float:
         """The smallest lateral clearance (m) between a car's footprint and the lane limits over
