@@ -44,6 +44,7 @@ from cosim.paths import params_dir  # noqa: E402
 from cosim.run import build, execute  # noqa: E402
 from cosim.scenario import load  # noqa: E402
 from cosim.twin import GRAVITY  # noqa: E402
+from cosim.vehicle.enveloping import TYPICAL_TANDEM  # noqa: E402
 from cosim.vehicle.path import DoubleLaneChange, footprint  # noqa: E402
 
 TITLE = "Road driving: the multibody car with Magic Formula tires, steered on the road"
@@ -75,9 +76,6 @@ STOPPED_MPS = 0.1
 #: the cleat (m) and its speed (km/h); it stands START m ahead of the front axle
 CLEAT = {"height": 0.02, "length": 0.05, "start": 3.0}
 CLEAT_KMH = 30.0
-#: the tandem-cam enveloping tire of the cleat runs (``[multibody.tire.enveloping]``)
-ENVELOPING = {"model": "tandem", "cam_length": 1.0, "cam_height": 1.0, "cam_order": 1.8,
-              "cam_spacing": 0.8, "pairs": 1}  # fmt: skip
 #: road height (m) above which the front-left tire counts as on the (effective) cleat
 ON_CLEAT_M = 1e-3
 
@@ -285,7 +283,7 @@ def _cleat_scenario(folder: Path, model: str) -> Path:
     tire (``model`` "tandem") or the point contact ("point") at ``CLEAT_KMH`` over ``CLEAT``,
     passive."""
     car = folder / f"car_{model}.toml"
-    table = "\n".join(f"{k} = {v!r}" for k, v in {**ENVELOPING, "model": model}.items())
+    table = "\n".join(f"{k} = {v!r}" for k, v in {**TYPICAL_TANDEM, "model": model}.items())
     text = (params_dir() / "multibody_ref_a.toml").read_text()
     car.write_text(text + "\n[multibody.tire.enveloping]\n" + table.replace("'", '"') + "\n")
     cleat = "\n".join(f"{k} = {v!r}" for k, v in CLEAT.items())

@@ -341,6 +341,16 @@ def compile_xfrc(car: Car, wrenches):
     return tires
 
 
+def relative_difference(got, want, what: str, of: str) -> float:
+    """The largest difference of ``got`` from ``want`` relative to ``want``'s largest entry,
+    asserted below ``TOLERANCE`` (and ``want`` asserted to hold real tire forces)."""
+    scale = np.max(np.abs(want))
+    assert scale > 100.0, "the check state has no tire forces"
+    worst = float(np.max(np.abs(got - want)) / scale)
+    assert worst <= TOLERANCE, f"{what} differ from {of} by {worst:.3g}"
+    return worst
+
+
 def check_njit(car: Car, c, tires) -> float:
     """Option 4's ``xfrc_applied`` against option 2's (numpy inputs, ``MagicFormula``) on the
     start state: the largest difference relative to the largest entry (asserted below
@@ -356,11 +366,7 @@ def check_njit(car: Car, c, tires) -> float:
     tires(d.xpos, d.xmat, d.cvel, d.subtree_com, d.qvel, d.mocap_pos, d.xipos, d.xfrc_applied)
     from_njit = d.xfrc_applied[w].copy()
     car.restore()
-    scale = np.max(np.abs(from_numpy))
-    assert scale > 100.0, "the check state has no tire forces"
-    worst = float(np.max(np.abs(from_njit - from_numpy)) / scale)
-    assert worst <= TOLERANCE, f"option 4's wrenches differ from option 2's by {worst:.3g}"
-    return worst
+    return relative_difference(from_njit, from_numpy, "option 4's wrenches", "option 2's")
 
 
 def option_njit(car: Car, tires):
@@ -447,11 +453,7 @@ def check_passive(car: Car, tires, passive) -> float:
         wrench = d.xfrc_applied[b]
         mujoco.mj_applyFT(m, d, wrench[:3], wrench[3:], d.xipos[b], b, from_xfrc)
     car.restore()
-    scale = np.max(np.abs(from_xfrc))
-    assert scale > 100.0, "the check state has no tire forces"
-    worst = float(np.max(np.abs(from_callback - from_xfrc)) / scale)
-    assert worst <= TOLERANCE, f"the callback's forces differ from option 4's by {worst:.3g}"
-    return worst
+    return relative_difference(from_callback, from_xfrc, "the callback's forces", "option 4's")
 
 
 def option_callback(car: Car):

@@ -14,18 +14,11 @@ from cosim.params import load_params
 from cosim.paths import params_dir
 from cosim.roads import CleatRoad
 from cosim.vehicle import assembly, rig
+from cosim.vehicle.enveloping import TYPICAL_TANDEM as ENVELOPING
 from cosim.vehicle.enveloping import Enveloping, effective_profile
 
 HEIGHT, LENGTH, START = 0.02, 0.05, 3.0  # m: the cleat, START m ahead of the front axle
 SPEED = 30 / 3.6  # m/s
-ENVELOPING = {
-    "model": "tandem",
-    "cam_length": 1.0,
-    "cam_height": 1.0,
-    "cam_order": 1.8,
-    "cam_spacing": 0.8,
-    "pairs": 1,
-}
 
 
 def car_file(tmp: Path, model: str | None) -> Path:

@@ -18,20 +18,12 @@ import numpy as np
 import pytest
 
 from cosim.errors import InputError
-from cosim.vehicle.enveloping import Enveloping, cam_rise, effective_profile
+from cosim.vehicle.enveloping import TYPICAL_TANDEM, Enveloping, cam_rise, effective_profile
 
 DS = 0.005  # m, the plant's road grid (cosim.vehicle.rig.ROAD_GRID_M)
 R0 = 0.316  # m, free radius of the reference car's 205/55 R16 tire
 A_STATIC = 0.09  # m, contact half-length: about the chord of its 13 mm static deflection
-#: typical passenger-car values (the MF-Swift property file defaults, see the module docstring)
-TABLE = {
-    "model": "tandem",
-    "cam_length": 1.0,
-    "cam_height": 1.0,
-    "cam_order": 1.8,
-    "cam_spacing": 0.8,
-    "pairs": 1,
-}
+TABLE = TYPICAL_TANDEM  # typical passenger-car values (the MF-Swift defaults)
 #: a = 0.1 m puts the cams of one and of two tandems on grid points (l_s/2 = 8, a/2 = 10 cells)
 A_ALIGNED = 0.1
 

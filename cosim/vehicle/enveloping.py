@@ -68,6 +68,11 @@ MODELS = ("tandem", "point")
 TABLE_FIELD = "multibody.tire.enveloping"
 #: the table's keys besides ``model`` and ``pairs``: positive numbers (module docstring)
 _NUMBERS = ("cam_length", "cam_height", "cam_order", "cam_spacing")
+#: the typical passenger-car table (module docstring: the MF-Swift defaults)
+TYPICAL_TANDEM = {
+    "model": "tandem", "cam_length": 1.0, "cam_height": 1.0, "cam_order": 1.8,
+    "cam_spacing": 0.8, "pairs": 1,
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
