@@ -123,18 +123,27 @@ def run_scenario(
     force: bool = False,
     recording: bool = True,
     progress: Callable[[float], None] | None = None,
+    live: bool | str = False,
 ) -> Run:
     """Run ``scenario`` with ``overrides`` into the run directory ``out`` (default
     ``runs/<name>-<timestamp>``; an existing non-empty one only with ``force``), writing
     ``recording.rrd`` unless ``recording`` is false. ``progress(fraction)`` is called as the run
-    advances. A run that diverges or is interrupted returns its outputs so far: check
+    advances. ``live`` streams the recording to a rerun viewer as the run goes: True spawns one
+    (or reuses one listening on rerun's default port), a URL such as
+    ``"rerun+http://127.0.0.1:9876/proxy"`` connects to one already open on this machine
+    (``cosim.live``). A run that diverges or is interrupted returns its outputs so far: check
     ``Run.status``."""
     from cosim import run
     from cosim.scenario import load
 
     scen, source = load(os.fspath(scenario), _set_args(overrides))
+    stream = None
+    if live:
+        from cosim.live import LiveStream, viewer_url
+
+        stream = LiveStream(viewer_url(None if live is True else live))
     result = run.run_scenario(
-        scen, source, Path(out) if out else None, force, progress, rrd=recording
+        scen, source, Path(out) if out else None, force, progress, rrd=recording, live=stream
     )
     signal = result.record.extra.get("signal")
     return Run(result.out_dir, scen, result.metrics, signal, result.recording)

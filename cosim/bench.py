@@ -7,13 +7,17 @@
   steering rack held at centre), each against the rig;
 - the fuzzy fast path vs ``ControlSystemSimulation.compute()`` (per call);
 - recording overhead: pose capture and ``recording.rrd`` for a 20 s multibody run, as a
-  fraction of its loop time;
+  fraction of its loop time, and the file's size per simulated second;
+- watching live: the flagship's loop time streaming to a loopback rerun gRPC server
+  (``cosim run --live``) against the loop without a stream;
 - batched co-simulation throughput (car-steps per second) for N = 1, 8, 64 multibody cars on one
   and two threads; sweep parallel efficiency on the local cluster;
 - the linear twin: 10 s at 1 kHz of the 8-state half car (open-loop modal recursion);
 - the Magic Formula tire in road mode (``cosim/vehicle/tire_force.py``): the road car's step
   with the MF tires against the contact tire, as a fraction of the bare multibody ``mj_step``
   (``scripts/force_element_options.py`` measures the ways to run it that were not chosen).
+- a controller FMU: one exchange with the sky-hook as an FMI 2.0 and an FMI 3.0 co-simulation
+  FMU (``controllers.fmu``) against the built-in sky-hook (quarter car, per exchange).
 
 Per-step timings are the best of ``COSIM_REPEATS`` (co-simulation vs bare) or ``REPEATS`` runs,
 the two sides of a ratio alternated, so that a burst of background load inflates neither side
@@ -119,26 +123,31 @@ def road_vs_rig(seconds: float) -> dict:
 
 
 def recording_overhead(seconds: float = 20.0) -> dict:
-    """Pose capture + writing ``recording.rrd`` against the loop time of a multibody run. The
-    capture (two array copies per exchange) is timed on its own, repeated as often as the run
-    exchanges, since it is far below the run-to-run spread of the loop time."""
+    """Pose capture + writing ``recording.rrd`` against the loop time of a multibody run, and
+    the file's size per simulated second (MB/s, static part included). The capture (two array
+    copies at each scene row, every ``display_stride`` exchanges) is timed on its own, repeated
+    as often as the run captures, since it is far below the run-to-run spread of the loop
+    time."""
     from cosim.recording import write_recording
-    from cosim.run_recording import run_data
+    from cosim.run_recording import display_stride, run_data
 
     sim = _build("multibody-fuzzy-iso-c-50kmh", [], seconds)
     plant = sim.plant
-    n = len(sim.inputs.time)
-    plant.capture_poses(n)
+    stride = display_stride(sim.scenario)
+    rows = round(seconds / sim.scenario.sim.interval) + 1
+    plant.capture_poses(-(-rows // stride), stride)
     record = run.execute(sim)
     start = time.perf_counter()
-    for k in range(record.n):
+    for k in range(-(-record.n // stride)):
         plant.pose_positions[k] = plant.data.xpos
         plant.pose_quaternions[k] = plant.data.xquat
     capture = time.perf_counter() - start
     start = time.perf_counter()
     data = run_data(sim, record, run.timeseries(sim, record))
     with tempfile.TemporaryDirectory() as tmp:
-        write_recording(Path(tmp) / "recording.rrd", app_id="cosim-bench", roots={"run": data})
+        path = Path(tmp) / "recording.rrd"
+        write_recording(path, app_id="cosim-bench", roots={"run": data})
+        size = path.stat().st_size
     writing = time.perf_counter() - start
     loop = record.loop_wall_time_s - capture
     return {
@@ -147,6 +156,58 @@ def recording_overhead(seconds: float = 20.0) -> dict:
         "pose_capture_s": capture,
         "write_s": writing,
         "overhead_fraction": (capture + writing) / loop,
+        "display_rate_hz": sim.scenario.output.display_rate_hz,
+        "rrd_mb_per_sim_s": size / 1e6 / seconds,
+    }
+
+
+def live_overhead(seconds: float = 10.0) -> dict:
+    """The flagship's loop time streaming live (``cosim.live``) to a rerun gRPC server on
+    loopback (``rerun --serve-grpc``, started here, headless) against the same loop without a
+    stream; best of ``REPEATS``, alternated. ``sending_fraction``: the share of the live loop's
+    time spent in the batches themselves (what the stream takes from the loop's thread; the
+    rest of the slowdown is the rerun SDK's sender thread competing for a core, and noise);
+    ``finish_s``: the last batch and the flush after the loop."""
+    import socket
+    import subprocess
+    import sys
+
+    from cosim.live import LiveStream, wait_listening
+    from cosim.replay import LOCALHOST, stop_group, viewer_env
+
+    with socket.socket() as s:  # a free loopback port
+        s.bind((LOCALHOST, 0))
+        port = s.getsockname()[1]
+    command = [sys.executable, "-m", "rerun_cli", "--serve-grpc", "--bind", LOCALHOST]
+    server = subprocess.Popen(
+        [*command, "--port", str(port)],
+        env=viewer_env(),
+        start_new_session=True,
+        stderr=subprocess.DEVNULL,
+    )
+    sim = _build("multibody-fuzzy-iso-c-50kmh", [], seconds)
+    sim.plant.capture_poses(len(sim.inputs.time))
+    best = dict.fromkeys(("without", "live", "finish", "sending"), math.inf)
+    try:
+        wait_listening(server, LOCALHOST, port)
+        for _ in range(REPEATS):
+            best["without"] = min(best["without"], run.execute(sim).loop_wall_time_s)
+            stream = LiveStream(f"rerun+http://{LOCALHOST}:{port}/proxy", app_id="cosim-bench")
+            start = time.perf_counter()
+            loop = run.execute(sim, live=stream).loop_wall_time_s
+            best["finish"] = min(best["finish"], time.perf_counter() - start - loop)
+            best["live"] = min(best["live"], loop)
+            best["sending"] = min(best["sending"], stream.send_s / loop)
+    finally:
+        stop_group(server)
+    return {
+        "seconds": seconds,
+        "loop_s": best["without"],
+        "live_loop_s": best["live"],
+        "batches": stream.batches,
+        "finish_s": best["finish"],
+        "slowdown": best["live"] / best["without"] - 1.0,
+        "sending_fraction": best["sending"],
     }
 
 
@@ -241,6 +302,36 @@ def linear_twin_cost(repeats: int = 20) -> dict:
     return {"states": dtwin.ad.shape[0], "ms_for_10s_at_1khz": elapsed_ms}
 
 
+def fmu_controller_cost(seconds: float) -> dict:
+    """One exchange with the sky-hook as a co-simulation FMU (``controllers.fmu``; FMI 2.0 and
+    3.0, built by ``controllers.skyhook_fmu_source``) against the built-in sky-hook, the same law
+    and record, on Ref C's quarter car (linear plant, one exchange per 1 ms step): the master
+    loop's wall time per exchange, best of ``REPEATS``, alternated."""
+    from controllers.skyhook_fmu_source import build as build_fmu
+
+    name = "quarter-c-skyhook-sine-1hz"
+    sims = {"builtin": _build(name, [], seconds)}
+    damping = sims["builtin"].params["damping"]
+    with tempfile.TemporaryDirectory(prefix="cosim-bench-fmu-") as scratch:
+        for fmi in (2, 3):
+            fmu = build_fmu(Path(scratch) / f"skyhook_fmi{fmi}.fmu", fmi=fmi)
+            fmu_sets = [f"controller.path='{fmu}'", f"controller.parameters.c_passive={damping!r}"]
+            sims[f"fmi{fmi}"] = _build(name, ["controller.type=fmu", *fmu_sets], seconds)
+        best = dict.fromkeys(sims, math.inf)
+        for _ in range(REPEATS):
+            for key, sim in sims.items():
+                record = run.execute(sim)
+                best[key] = min(best[key], record.loop_wall_time_s / record.n * 1e6)
+        for key in ("fmi2", "fmi3"):
+            sims[key].controller.close()
+    return {
+        "scenario": name,
+        "builtin_exchange_us": best["builtin"],
+        "fmi2_exchange_us": best["fmi2"],
+        "fmi3_exchange_us": best["fmi3"],
+    }
+
+
 def bench(seconds: float = 2.0) -> dict:
     return {
         "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, "
@@ -249,11 +340,13 @@ def bench(seconds: float = 2.0) -> dict:
         "cosim_vs_bare_mj_step": cosim_vs_bare(seconds),
         "road_vs_rig": road_vs_rig(seconds),
         "recording": recording_overhead(),
+        "live": live_overhead(),
         "batched": bench_batch(),
         "sweep": sweep_efficiency(),
         "fuzzy_fast_vs_skfuzzy": fuzzy_fast_vs_skfuzzy(),
         "linear_twin": linear_twin_cost(),
         "tire_force": tire_force_cost(seconds),
+        "fmu_controller": fmu_controller_cost(seconds),
     }
 
 
@@ -286,7 +379,16 @@ def table(result: dict) -> str:
     lines.append(
         f"recording a {rc['seconds']:g} s multibody run: {rc['write_s']:.2f} s writing + "
         f"{rc['pose_capture_s']:.2f} s pose capture = {100 * rc['overhead_fraction']:.1f} % of "
-        f"its {rc['loop_s']:.1f} s loop"
+        f"its {rc['loop_s']:.1f} s loop; {rc['rrd_mb_per_sim_s']:.2f} MB per simulated second "
+        f"(3D scene at {rc['display_rate_hz']:g} Hz)"
+    )
+    lv = result["live"]
+    lines.append(
+        f"watching live (a {lv['seconds']:g} s multibody run streamed to a loopback gRPC server): "
+        f"loop {lv['live_loop_s']:.2f} s vs {lv['loop_s']:.2f} s, "
+        f"{100 * lv['slowdown']:+.1f} %; its {lv['batches']} batches take "
+        f"{100 * lv['sending_fraction']:.1f} % of the loop, the flush after it "
+        f"{lv['finish_s']:.2f} s"
     )
     fz = result["fuzzy_fast_vs_skfuzzy"]
     lines.append(
@@ -303,6 +405,12 @@ def table(result: dict) -> str:
         f"{tf['contact_tire_step_us']:.1f} µs with the contact tire; the difference is "
         f"{100 * tf['tire_share_of_bare']:.1f} % of the bare mj_step "
         f"({tf['bare_mj_step_us']:.1f} µs)"
+    )
+    fc = result["fmu_controller"]
+    lines.append(
+        f"sky-hook controller FMU, per exchange (quarter car): FMI 2.0 "
+        f"{fc['fmi2_exchange_us']:.1f} µs, FMI 3.0 {fc['fmi3_exchange_us']:.1f} µs vs "
+        f"{fc['builtin_exchange_us']:.1f} µs with the built-in sky-hook"
     )
     return "\n".join(lines)
 

@@ -27,6 +27,11 @@ def _cmd_run(args) -> int:
 
     # every input checked before the first run
     loaded = [api.load_scenario(name, args.set) for name in args.scenario]
+    live: bool | str = False
+    if args.live or args.connect is not None:  # the viewer found (or spawned) before the first run
+        from cosim.live import viewer_url
+
+        live = viewer_url(args.connect)
     several = len(loaded) > 1
     code, recorded = 0, []
     for name, scen in zip(args.scenario, loaded, strict=True):
@@ -34,7 +39,13 @@ def _cmd_run(args) -> int:
         progress = None if args.quiet else _progress_bar(scen)
         try:
             res = api.run_scenario(
-                name, args.set, out, force=args.force, recording=not args.no_rrd, progress=progress
+                name,
+                args.set,
+                out,
+                force=args.force,
+                recording=not args.no_rrd,
+                progress=progress,
+                live=live,
             )
         finally:
             if progress is not None:
@@ -222,6 +233,14 @@ def _cmd_actuator(args) -> int:
     return 0
 
 
+def _cmd_export_fmu(args) -> int:
+    from cosim.fmu_export import export_fmu
+
+    path = export_fmu(args.scenario, Path(args.out), args.set)
+    print(f"{args.scenario}: co-simulation FMU (FMI 2.0) -> {path}")
+    return 0
+
+
 def _cmd_bench(args) -> int:
     from cosim.bench import main as bench_main
 
@@ -246,6 +265,19 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="replace an existing run directory")
     r.add_argument("--quiet", action="store_true")
     r.add_argument("--no-rrd", action="store_true", help="do not write recording.rrd")
+    r.add_argument(
+        "--live",
+        action="store_true",
+        help="stream the recording to a rerun viewer as the run goes (spawns one, left open)",
+    )
+    r.add_argument(
+        "--connect",
+        nargs="?",
+        const="",
+        metavar="URL",
+        help="stream live to a viewer already open on this machine, at URL or by default at "
+        "rerun's rerun+http://127.0.0.1:9876/proxy; implies --live",
+    )
     r.set_defaults(func=_cmd_run)
 
     sw = sub.add_parser("sweep", help="run a sweep of scenario variations on Dask")
@@ -317,6 +349,14 @@ def parser() -> argparse.ArgumentParser:
     act.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     act.add_argument("--json", action="store_true", help="print the result as JSON")
     act.set_defaults(func=_cmd_actuator)
+
+    fmu = sub.add_parser(
+        "export-fmu", help="the scenario's car as a co-simulation FMU (FMI 2.0, docs/fmi.md)"
+    )
+    fmu.add_argument("scenario", help="scenario file or built-in name")
+    fmu.add_argument("--out", required=True, help="the FMU file to write (e.g. car.fmu)")
+    fmu.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    fmu.set_defaults(func=_cmd_export_fmu)
 
     b = sub.add_parser("bench", help="co-simulation, fuzzy and twin benchmarks as ratios")
     b.add_argument("--out", help="write the results as JSON (e.g. bench.json)")

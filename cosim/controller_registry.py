@@ -6,6 +6,8 @@
 - ``type = "python"``: ``module`` is a Python file (a path ending in ``.py``, relative to the
   scenario file) or a dotted module name on ``sys.path``; ``class`` names the class or function
   in it. It is called ``factory(ctx, **options)`` with the table's other keys.
+- ``type = "fmu"`` (``controllers.fmu``): ``path`` is an FMI 2.0 or 3.0 co-simulation FMU
+  (relative to the scenario file).
 - Any other type is looked up by name in the entry points of the group ``cosim.controllers``
   (``name = "package.module:factory"``), called as ``type = "python"``'s factory is.
 
@@ -41,9 +43,12 @@ FAMILIES = {
     "fuzzy_quarter": "controllers.fuzzy",
     "lqr": "controllers.lqr",
     "supertwisting": "controllers.supertwisting",
+    "fmu": "controllers.fmu",
 }
 #: the type of a controller class or function in a Python file or module of the user's
 PYTHON = "python"
+#: the type of a co-simulation FMU (``controllers.fmu``): its ``path`` is relative to the scenario
+FMU = "fmu"
 #: the entry-point group of controller factories of installed distributions
 ENTRY_POINT_GROUP = "cosim.controllers"
 #: what a controller must have (``controllers.base.Controller``): attributes, then methods
@@ -90,6 +95,8 @@ def resolve(kind: str, options: dict[str, Any], source: Path | None = None) -> C
     in the scenario file ``source`` (None: a scenario built in code; paths from the cwd)."""
     options = dict(options)
     pid = options.pop("pid", {})
+    if kind == FMU and isinstance(options.get("path"), str):
+        options["path"] = str(_relative_to_scenario(options["path"], source))
     if kind in FAMILIES:
         factory = importlib.import_module(FAMILIES[kind]).FACTORIES[kind]
 
@@ -129,9 +136,7 @@ def _load_module(name: str, source: Path | None):
     try:
         if not name.endswith(".py"):
             return importlib.import_module(name)
-        path = Path(name)
-        if not path.is_absolute() and source is not None:
-            path = Path(source).parent / path
+        path = _relative_to_scenario(name, source)
         if not path.is_file():
             raise InputError(source, "controller.module", f"no such file {path}")
         spec = importlib.util.spec_from_file_location(f"cosim_user_controller_{path.stem}", path)
@@ -145,6 +150,12 @@ def _load_module(name: str, source: Path | None):
         raise InputError(
             source, "controller.module", f"cannot load {name}: {type(exc).__name__}: {exc}"
         ) from None
+
+
+def _relative_to_scenario(name: str, source: Path | None) -> Path:
+    """The file ``name``, relative to the scenario file ``source`` unless absolute."""
+    path = Path(name)
+    return Path(source).parent / path if not path.is_absolute() and source is not None else path
 
 
 def _entry_point_factory(kind: str, source: Path | None) -> Callable:
@@ -179,8 +190,9 @@ def build_controller(
     try:
         controller = spec.make(ctx, **options)
     except caught as exc:
-        if not spec.plugin:
-            raise InputError(source, spec.field, f"{kind}: {exc}") from None
+        if not spec.plugin:  # a ValueError may name its key below [controller] (``field``)
+            field = ".".join(filter(None, (spec.field, getattr(exc, "field", None))))
+            raise InputError(source, field, f"{kind}: {exc}") from None
         name = getattr(spec.make, "__qualname__", kind)
         raise InputError(source, spec.field, f"{name}: {type(exc).__name__}: {exc}") from None
     check_protocol(controller, source, spec.field)

@@ -127,7 +127,9 @@ def physical_bounds(names: tuple[str, ...]) -> np.ndarray:
     return np.array([1.0 if base(n) in _DISPLACEMENTS else _FINITE for n in names])
 
 
-def _out_of_bounds(values: np.ndarray, bounds: np.ndarray, names: tuple[str, ...]) -> str:
+def out_of_bounds(values: np.ndarray, bounds: np.ndarray, names: tuple[str, ...]) -> str:
+    """Why ``values`` (measurements ``names``) are not all within ``bounds``: the first four
+    out, named."""
     bad = [
         f"{n} = {v:.4g}" for n, v, b in zip(names, values, bounds, strict=True) if not abs(v) <= b
     ]
@@ -218,7 +220,7 @@ class Master:
         within = np.less_equal(np.abs(rows), self.bounds).all(axis=1)
         if not within.all():  # NaN and Inf fail the comparison too
             j = self._checked + int(np.argmin(within))
-            cause = _out_of_bounds(
+            cause = out_of_bounds(
                 self.record.measurements[j], self.bounds, self.plant.measurement_names
             )
             raise SimulationDiverged(j * self.interval, cause)

@@ -8,16 +8,21 @@ the nanosecond.
 
 Entity layout, per root (``passive``, ``fuzzy``, ... : several runs overlay in one file):
 
-- ``/<root>/signals/<group>/<column>``: one ``Scalars`` series per Parquet column, the leaf named
-  exactly like the column; groups ``body``, ``suspension``, ``tires``, ``road``, ``actuators``,
-  ``controller`` (the controller's monitor columns) and ``other`` (``signal_group``);
-- ``/<root>/scene/bodies/<body>``: the body's world pose as ``Transform3D`` columns, with its
-  shapes as static children ``/<root>/scene/bodies/<body>/<shape>``;
-- ``/<root>/scene/road``: the road strip (static); ``/<root>/scene/forces/<name>``: force arrows.
+- ``/<root>/signals``: every Parquet column at every row, in one chunk per ``log_rows`` call:
+  one ``SIGNALS`` struct per row with a float64 field per column, named like it (one shared
+  time and row id per row: a signal costs its 8 bytes a sample, where an entity of its own
+  would add about 14 more);
+- ``/<root>/scene/bodies/<body>``: the body's world pose as ``Transform3D`` columns at the scene
+  rows (``RunData.scene_stride``: the display rate), with its shapes as static children
+  ``/<root>/scene/bodies/<body>/<shape>``;
+- ``/<root>/scene/road``: the road strip (static); ``/<root>/scene/forces/<name>``: force arrows
+  at the scene rows (``ARROW_COLORS``).
 
 Everything time-varying goes in with column sends (``send_columns``), never one ``log`` per
-step. The file carries a default blueprint: the 3D view beside one time-series panel per group,
-each panel showing that group for every root.
+step; ``log_static`` and ``log_rows`` are what a live stream sends too. The file carries a
+default blueprint (``blueprint``): the 3D view, its eye framing the car (``eye_for``), beside
+one time-series panel per quantity and unit (``PANELS``), each line a ``SeriesLines``
+visualizer reading its column's field of the struct, each panel overlaying every root.
 """
 
 from __future__ import annotations
@@ -34,23 +39,56 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.blueprint.encodings import ComponentSourceKind, VisualizerComponentMapping
 from rerun.chunk import RrdReader
 
 from controllers.base import corner_signal
 
 TIMELINE = "sim_time"
 SCALARS = "Scalars:scalars"
+SIGNALS_ARCHETYPE, SIGNALS_FIELD = "cosim.Signals", "values"
+SIGNALS = f"{SIGNALS_ARCHETYPE}:{SIGNALS_FIELD}"  # the signals' component
+#: line colours of a panel's series, in turn (tab10)
+PALETTE = (
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+)  # fmt: skip
 
-#: column-name prefixes of each signal group, checked in order (``act_demand_seat`` is an
-#: actuator signal, ``seat_acc`` a body one); a column matches ``prefix`` or ``prefix_...``
-GROUP_PREFIXES = (
-    ("actuators", ("act_force", "act_demand", "valve")),
-    ("suspension", ("susp_travel", "susp_vel", "strut_vel", "body_vel", "wheel")),
-    ("tires", ("tire_load",)),
-    ("road", ("road",)),
-    ("body", ("heave", "pitch", "roll", "seat")),
+#: the time-series panels, one per quantity and unit, in layout order: (column prefix, quantity,
+#: unit); a column is in the first row whose prefix it equals or extends by ``_...`` (so
+#: ``heave_acc`` before ``heave``). Actuator demand and force share one panel per corner
+#: (``act_demand_fl`` beside ``act_force_fl``); the controllers' monitors are at the end.
+PANELS = (
+    ("heave_acc", "body accelerations", "m/s^2"),
+    ("seat_acc", "body accelerations", "m/s^2"),
+    ("pitch_acc", "body angular accelerations", "rad/s^2"),
+    ("roll_acc", "body angular accelerations", "rad/s^2"),
+    ("heave_vel", "body velocities", "m/s"),
+    ("pitch_rate", "body rates", "rad/s"),
+    ("roll_rate", "body rates", "rad/s"),
+    ("heave", "body displacements", "m"),
+    ("seat", "body displacements", "m"),
+    ("pitch", "body angles", "rad"),
+    ("roll", "body angles", "rad"),
+    ("susp_travel", "suspension travel", "m"),
+    ("susp_vel", "suspension velocities", "m/s"),
+    ("wheel", "wheel displacements", "m"),
+    ("tire_load", "tire loads", "N"),
+    ("road", "road", "m"),
+    ("act_demand", "actuator demand vs force", "N"),
+    ("act_force", "actuator demand vs force", "N"),
+    ("valve", "valve voltages", "V"),
+    ("fuzzy_heave_force", "controller forces", "N"),
+    ("fuzzy_pitch_moment", "controller moments", "N m"),
+    ("lqr_schedule", "controller schedule", "1"),
+    ("smc_s_pitch", "sliding surfaces, angular", "rad/s"),
+    ("smc_s_roll", "sliding surfaces, angular", "rad/s"),
+    ("smc_s", "sliding surfaces", "m/s"),
 )
-GROUPS = ("body", "suspension", "tires", "road", "actuators", "controller", "other")
+_PER_CORNER = ("act_demand", "act_force")  # one panel per corner: the suffix names it
+#: force arrows' colours by name prefix (``RunData.arrows``): tire loads green, actuators orange
+ARROW_COLORS = (("tire_load", (40, 170, 60)), ("act_force", (240, 120, 20)))
+ARROW_RADIUS_M = 0.015  # the arrows' shaft radius
 
 ShapeKind = Literal["box", "capsule", "sphere", "ellipsoid", "cylinder"]
 
@@ -94,6 +132,9 @@ class RunData:
     position ``x[i]`` on the lateral line ``y[j]`` (world frame). ``arrows``: name -> (origins
     (n, 3), vectors (n, 3)) in metres (the caller scales forces to lengths).
     ``controller_columns``: the controller's monitor columns (``signal_group``).
+    ``scene_stride``: the 3D scene is at every ``scene_stride``-th row (rows ``0, s, 2 s, ...``,
+    the display rate): ``body_poses`` and ``arrows`` hold one row per scene row, at
+    ``scene_time``; the signals are at every row.
     """
 
     columns: dict[str, np.ndarray]
@@ -102,10 +143,16 @@ class RunData:
     road: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     arrows: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     controller_columns: tuple[str, ...] = ()
+    scene_stride: int = 1
 
     @property
     def time(self) -> np.ndarray:
         return np.asarray(self.columns["time"], dtype=float)
+
+    @property
+    def scene_time(self) -> np.ndarray:
+        """The times of the scene rows (s)."""
+        return self.time[:: self.scene_stride]
 
 
 # -- scene descriptions ---------------------------------------------------------------------
@@ -167,6 +214,8 @@ _SEAT_HALF_SIZE_M = (0.25, 0.25, 0.05)
 _SEAT_HEIGHT_M = 0.35  # seat above the CG at rest
 _WHEEL_AXLE_QUAT = (np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0)  # cylinder axis z -> y
 _BLUE, _DARK, _GREY = (0.3, 0.4, 0.6, 0.6), (0.1, 0.1, 0.1, 1.0), (0.7, 0.7, 0.7, 1.0)
+#: the centre-of-mass marker of a sprung body, at its body's origin (``pos`` moves it)
+CG_MARKER = Shape("cg", "sphere", (0.06,), rgba=(1.0, 0.85, 0.0, 1.0))
 
 
 def lumped_scene(
@@ -175,15 +224,19 @@ def lumped_scene(
     corner_y: tuple[float, ...],
     has_seat: bool,
 ) -> Scene:
-    """A lumped car: a ``body`` box centred on the CG, a ``wheel_<c>`` cylinder per corner (axle
-    along y) and a ``seat`` box, each centred on its body frame; ``lumped_body_poses`` places them.
+    """A lumped car: a ``body`` box centred on the CG (``CG_MARKER`` there), a ``wheel_<c>``
+    cylinder per corner (axle along y) and a ``seat`` box, each centred on its body frame;
+    ``lumped_body_poses`` places them.
     Corner positions are from the CG (x forward, y left), as ``LumpedModel`` has them; the body
     box spans the corners plus an overhang. Proportions are visual only.
     """
     half_x = max(abs(x) for x in corner_x) + _BODY_OVERHANG_M
     half_y = max(max(abs(y) for y in corner_y), _BODY_MIN_HALF_WIDTH_M)
     bodies = [
-        Body("body", (Shape("box", "box", (half_x, half_y, _BODY_HALF_HEIGHT_M), rgba=_BLUE),)),
+        Body(
+            "body",
+            (Shape("box", "box", (half_x, half_y, _BODY_HALF_HEIGHT_M), rgba=_BLUE), CG_MARKER),
+        ),
     ]
     wheel = Shape(
         "tire", "cylinder", (WHEEL_RADIUS_M, _WHEEL_HALF_WIDTH_M), quat=_WHEEL_AXLE_QUAT, rgba=_DARK
@@ -234,18 +287,30 @@ def lumped_body_poses(
 
 
 # -- writing --------------------------------------------------------------------------------
-def signal_group(column: str, controller_columns: tuple[str, ...] = ()) -> str:
-    """The panel group of a Parquet column: the first ``GROUP_PREFIXES`` match (a monitor named
-    like a plant signal, e.g. an outer loop's ``act_demand_fl``, sits beside that signal), else
-    ``controller`` for the controller's other monitors, else ``other``."""
-    for group, prefixes in GROUP_PREFIXES:
-        if any(column == p or column.startswith(p + "_") for p in prefixes):
-            return group
-    return "controller" if column in controller_columns else "other"
+def signal_panel(column: str, controller_columns: tuple[str, ...] = ()) -> tuple[str, str]:
+    """The time-series panel of a Parquet column, ``(title, unit)``: the first ``PANELS`` match
+    (``actuator demand vs force fl (N)`` per corner; a monitor named like a plant signal, e.g. an
+    outer loop's ``act_demand_fl``, sits beside that signal); else ``controller internals`` for
+    the controller's other monitors and ``other`` for the rest, unit unknown (``""``)."""
+    return _panel(column, controller_columns)[1:]
 
 
-def signal_entity(root: str, column: str, controller_columns: tuple[str, ...] = ()) -> str:
-    return f"/{root}/signals/{signal_group(column, controller_columns)}/{column}"
+def _panel(column: str, controller_columns: tuple[str, ...]) -> tuple[int, str, str]:
+    """``(rank, title, unit)``: the rank orders the panels (``PANELS`` row, unknown ones last)."""
+    for rank, (prefix, quantity, unit) in enumerate(PANELS):
+        if column == prefix or column.startswith(prefix + "_"):
+            corner = column.removeprefix(prefix).lstrip("_") if prefix in _PER_CORNER else ""
+            title = f"{quantity} {corner}" if corner else quantity
+            return rank, f"{title} ({unit})", unit
+    if column in controller_columns:
+        return len(PANELS), "controller internals", ""
+    return len(PANELS) + 1, "other", ""
+
+
+def signal_entity(root: str) -> str:
+    """The entity of a root's signals: one row per sample, its ``SIGNALS`` component a struct
+    with one float64 field per column (``RunData.columns`` but ``time``, named like them)."""
+    return f"/{root}/signals"
 
 
 def write_recording(
@@ -267,54 +332,80 @@ def write_recording(
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     rec = rr.RecordingStream(app_id, send_properties=False)
-    groups: dict[str, list[str]] = defaultdict(list)  # group -> roots that have it
-    for root, run in roots.items():
-        for column in run.columns:
-            if column != "time":
-                group = signal_group(column, run.controller_columns)
-                if root not in groups[group]:
-                    groups[group].append(root)
-    follow = f"/{next(iter(roots))}/scene/bodies/{follow_body}" if follow_body else None
-    rec.save(tmp, default_blueprint=_blueprint(roots, groups, blueprint_title, follow))
+    rec.save(tmp, default_blueprint=blueprint(roots, blueprint_title, follow_body))
     rec.send_recording_name(blueprint_title)
-    rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     for root, run in roots.items():
-        _log_run(rec, root, run, label_root=len(roots) > 1)
+        log_static(rec, root, run)
+        log_rows(rec, root, run, 0, len(run.time))
     rec.flush()
     rec.disconnect()
     os.replace(tmp, path)
 
 
-def _log_run(rec: rr.RecordingStream, root: str, run: RunData, label_root: bool) -> None:
-    times = [rr.TimeColumn(TIMELINE, duration=_nanoseconds(run.time))]
-    for column, values in run.columns.items():
-        if column == "time":
-            continue
-        entity = signal_entity(root, column, run.controller_columns)
-        label = f"{column} [{root}]" if label_root else column
-        rec.log(entity, rr.SeriesLines(names=label), static=True)
-        rec.send_columns(
-            entity, times, rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64))
-        )
+def log_static(rec: rr.RecordingStream, root: str, run: RunData) -> None:
+    """Everything static of ``root``: the world's axes (z up), the bodies' shapes, the arrows'
+    colours and the road (the series' names and colours are the blueprint's)."""
+    rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     scene = f"/{root}/scene"
     for body in run.scene.bodies if run.scene else ():
         for shape in body.shapes:
             entity = f"{scene}/bodies/{_path_part(body.name)}/{_path_part(shape.name)}"
             rec.log(entity, _archetype(shape), static=True)
+    for name in run.arrows:
+        color = next((c for p, c in ARROW_COLORS if name.startswith(p)), None)
+        if color:
+            entity = f"{scene}/forces/{_path_part(name)}"
+            rec.log(
+                entity, rr.Arrows3D.from_fields(colors=[color], radii=[ARROW_RADIUS_M]), static=True
+            )
+    if run.road is not None:
+        _log_road(rec, f"{scene}/road", *run.road)
+
+
+def log_rows(rec: rr.RecordingStream, root: str, run: RunData, start: int, stop: int) -> None:
+    """The time-varying rows ``[start, stop)`` of ``run``: every signal at each row (one chunk:
+    the columns share its time and row ids, so a signal costs its 8 bytes a sample), the body
+    poses and force arrows at the scene rows among them (row index a multiple of
+    ``run.scene_stride``), so consecutive ranges log exactly what one range over all rows does.
+    """
+    time = run.time
+    columns = {c: v[start:stop] for c, v in run.columns.items() if c != "time"}
+    if stop > start and columns:
+        values = pa.StructArray.from_arrays(
+            [pa.array(np.asarray(v, dtype=np.float64)) for v in columns.values()],
+            names=list(columns),
+        )
+        rec.send_columns(
+            signal_entity(root),
+            [rr.TimeColumn(TIMELINE, duration=_nanoseconds(time[start:stop]))],
+            rr.DynamicArchetype.columns(
+                archetype=SIGNALS_ARCHETYPE, components={SIGNALS_FIELD: values}
+            ),
+        )
+    stride = run.scene_stride
+    first, last = -(-start // stride), -(-stop // stride)  # the scene rows k * stride in range
+    if first >= last:
+        return
+    times = [
+        rr.TimeColumn(
+            TIMELINE, duration=_nanoseconds(time[first * stride : last * stride : stride])
+        )
+    ]
+    scene = f"/{root}/scene"
     for name, (pos, quat) in run.body_poses.items():
         rec.send_columns(
             f"{scene}/bodies/{_path_part(name)}",
             times,
-            rr.Transform3D.columns(translation=pos, quaternion=_xyzw(np.asarray(quat))),
+            rr.Transform3D.columns(
+                translation=pos[first:last], quaternion=_xyzw(np.asarray(quat[first:last]))
+            ),
         )
     for name, (origins, vectors) in run.arrows.items():
         rec.send_columns(
             f"{scene}/forces/{_path_part(name)}",
             times,
-            rr.Arrows3D.columns(origins=origins, vectors=vectors),
+            rr.Arrows3D.columns(origins=origins[first:last], vectors=vectors[first:last]),
         )
-    if run.road is not None:
-        _log_road(rec, f"{scene}/road", *run.road)
 
 
 def _log_road(rec: rr.RecordingStream, entity: str, x, y, z) -> None:
@@ -342,13 +433,11 @@ def _log_road(rec: rr.RecordingStream, entity: str, x, y, z) -> None:
 
 
 def _archetype(shape: Shape):
-    """The rerun primitive of ``shape``: solid when opaque, wireframe when translucent."""
+    """The rerun primitive of ``shape``, solid (translucent by its alpha)."""
     color = tuple(int(round(255 * c)) for c in shape.rgba)
-    opaque = shape.rgba[3] >= 1.0
-    fill = rr.components.FillMode.Solid if opaque else rr.components.FillMode.DenseWireframe
     quat = rr.Quaternion(xyzw=_xyzw(np.asarray(shape.quat)))
     pos = np.asarray(shape.pos, dtype=float)
-    common = {"quaternions": [quat], "colors": [color], "fill_mode": fill}
+    common = {"quaternions": [quat], "colors": [color], "fill_mode": rr.components.FillMode.Solid}
     if shape.kind in ("box", "ellipsoid", "sphere"):
         half = shape.size * 3 if shape.kind == "sphere" else shape.size  # (r,) -> (r, r, r)
         cls = rr.Boxes3D if shape.kind == "box" else rr.Ellipsoids3D
@@ -361,30 +450,132 @@ def _archetype(shape: Shape):
     return rr.Capsules3D(lengths=[2 * half_length], radii=[radius], translations=[start], **common)
 
 
-def _blueprint(
-    roots: dict[str, RunData], groups: dict[str, list[str]], title: str, follow: str | None
+def blueprint(
+    roots: dict[str, RunData], title: str = "cosim", follow_body: str | None = None
 ) -> rrb.Blueprint:
-    """The 3D view (when any root has 3D content) beside one time-series panel per group."""
-    panels = [
-        rrb.TimeSeriesView(
-            name=group,
-            origin="/",
-            contents=[f"+ /{root}/signals/{group}/**" for root in groups[group]],
+    """The default layout: the 3D view (when any root has 3D content) beside one time-series
+    panel per quantity and unit (``signal_panel``), each overlaying every root that has it.
+
+    The 3D view's eye looks at the car from the front left, above (``eye_for``: the bounding
+    box of every root's shapes at its first scene row); with ``follow_body`` it tracks that
+    body of the first root (a car driving a road)."""
+    panels: dict[str, dict[str, list[str]]] = defaultdict(dict)  # title -> root -> columns
+    rank: dict[str, tuple[int, str]] = {}
+    for root, run in roots.items():
+        for column in run.columns:
+            if column != "time":
+                r, panel, _ = _panel(column, run.controller_columns)
+                rank[panel] = min(rank.get(panel, (r, panel)), (r, panel))
+                panels[panel].setdefault(root, []).append(column)
+    views = []
+    for panel in sorted(panels, key=rank.__getitem__):
+        overrides, n = {}, 0
+        for root, columns in panels[panel].items():
+            lines = []
+            for column in columns:
+                name = f"{column} [{root}]" if len(roots) > 1 else column
+                lines.append(_series(column, name, PALETTE[n % len(PALETTE)]))
+                n += 1
+            overrides[signal_entity(root)] = lines
+        contents = [f"+ {signal_entity(root)}" for root in panels[panel]]
+        views.append(
+            rrb.TimeSeriesView(name=panel, origin="/", contents=contents, overrides=overrides)
         )
-        for group in GROUPS
-        if group in groups
-    ]
-    layout = rrb.Grid(*panels, grid_columns=1 if len(panels) <= 3 else 2)
+    layout = rrb.Grid(*views, grid_columns=1 if len(views) <= 3 else 2 if len(views) <= 8 else 3)
     in_3d = [r for r, run in roots.items() if run.scene or run.body_poses or run.arrows or run.road]
     if in_3d:
+        eye = eye_for([roots[r] for r in in_3d])
+        follow = f"/{next(iter(roots))}/scene/bodies/{follow_body}" if follow_body else None
+        controls = None
+        if eye or follow:
+            position, target = eye if eye else (None, None)
+            controls = rrb.EyeControls3D(
+                position=position, look_target=target, eye_up=(0.0, 0.0, 1.0),
+                tracking_entity=follow,
+            )  # fmt: skip
         scene = rrb.Spatial3DView(
             name=title,
             origin="/",
             contents=[f"+ /{root}/scene/**" for root in in_3d],
-            eye_controls=rrb.EyeControls3D(tracking_entity=follow) if follow else None,
+            eye_controls=controls,
         )
         layout = rrb.Horizontal(scene, layout, column_shares=[2, 3])
     return rrb.Blueprint(layout, rrb.TimePanel(timeline=TIMELINE))
+
+
+def _series(column: str, name: str, color) -> rrb.Visualizer:
+    """A line of ``column`` (its field of the ``SIGNALS`` struct) named ``name``."""
+    source = VisualizerComponentMapping(
+        target=SCALARS,
+        source_kind=ComponentSourceKind.SourceComponent,
+        source_component=SIGNALS,
+        selector=f".{column}",
+    )
+    return rr.SeriesLines(names=name, colors=[color]).visualizer(mappings=[source])
+
+
+#: the eye's direction from the car's centre (front left, above: a 3/4 front view) and the
+#: half-angle the car's bounding sphere fills at most: rerun's 3D eye has a 55 deg vertical field
+#: of view, and the 3D view beside the panels is about 0.55 as wide as it is tall, so its
+#: horizontal half-angle is atan(0.55 tan 27.5 deg) = 16 deg
+EYE_DIRECTION = (1.0, 0.8, 0.55)
+EYE_HALF_ANGLE_DEG = 14.0
+
+
+def eye_for(runs: list[RunData]) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(position, look_target)`` of an eye that frames every shape of ``runs`` at their first
+    scene row: it looks at the centre of their bounding box along ``EYE_DIRECTION`` from a
+    distance at which the box's bounding sphere spans ``EYE_HALF_ANGLE_DEG`` (None when no
+    shape is posed)."""
+    boxes = [b for run in runs if (b := scene_bounds(run)) is not None]
+    if not boxes:
+        return None
+    lo = np.min([b[0] for b in boxes], axis=0)
+    hi = np.max([b[1] for b in boxes], axis=0)
+    centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo) / 2
+    direction = np.asarray(EYE_DIRECTION) / np.linalg.norm(EYE_DIRECTION)
+    distance = radius / np.sin(np.radians(EYE_HALF_ANGLE_DEG))
+    return centre + distance * direction, centre
+
+
+def scene_bounds(run: RunData, row: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
+    """The world-frame bounding box ``(lo, hi)`` of the posed bodies' shapes at scene row
+    ``row`` (each shape's own box turned into the world frame), None without posed shapes."""
+    lo, hi = [], []
+    for body in run.scene.bodies if run.scene else ():
+        if body.name not in run.body_poses:
+            continue
+        pos, quat = run.body_poses[body.name]
+        for shape in body.shapes:
+            centre = pos[row] + _rotate(quat[row], shape.pos)
+            turn = _matrix(_multiply(quat[row], shape.quat))
+            reach = np.abs(turn) @ _half_extent(shape)
+            lo.append(centre - reach)
+            hi.append(centre + reach)
+    if not lo:
+        return None
+    return np.min(lo, axis=0), np.max(hi, axis=0)
+
+
+def _half_extent(shape: Shape) -> np.ndarray:
+    """The half-sizes of the box around ``shape`` in its own frame."""
+    if shape.kind in ("box", "ellipsoid"):
+        return np.asarray(shape.size, dtype=float)
+    if shape.kind == "sphere":
+        return np.full(3, shape.size[0])
+    radius, half_length = shape.size
+    return np.array([radius, radius, half_length + (radius if shape.kind == "capsule" else 0.0)])
+
+
+def _multiply(p, q) -> np.ndarray:
+    """The quaternion product ``p q`` (w, x, y, z)."""
+    pw, pv, qw, qv = p[0], np.asarray(p[1:]), q[0], np.asarray(q[1:])
+    return np.concatenate([[pw * qw - pv @ qv], pw * qv + qw * pv + np.cross(pv, qv)])
+
+
+def _matrix(quat_wxyz) -> np.ndarray:
+    """The rotation matrix of a unit quaternion (w, x, y, z)."""
+    return np.column_stack([_rotate(quat_wxyz, axis) for axis in np.eye(3)])
 
 
 def _nanoseconds(time_s) -> np.ndarray:
@@ -409,15 +600,14 @@ def _validate(roots: dict[str, RunData]) -> None:
         for name in (root, *run.columns):
             if _path_part(name) != name:
                 raise ValueError(f"{name!r} is not a plain entity-path part")
-        n = len(run.time)
+        n = len(run.scene_time)
         arrays = {"body_poses": run.body_poses, "arrows": run.arrows}
         for field_name, entries in arrays.items():
             for key, pair in entries.items():
                 for a in pair:
                     if len(a) != n:
-                        raise ValueError(
-                            f"{root}: {field_name}[{key!r}] has {len(a)} rows, the run has {n}"
-                        )
+                        message = f"has {len(a)} rows, the run has {n} scene rows"
+                        raise ValueError(f"{root}: {field_name}[{key!r}] {message}")
 
 
 def _path_part(name: str) -> str:
@@ -451,6 +641,29 @@ def read_recording_series(
         order = np.argsort(ns, kind="stable")
         series[entity] = (ns[order] / 1e9, values[order])
     return series
+
+
+def read_recording_signals(path: str | Path) -> dict[str, dict[str, tuple]]:
+    """Every root's signals in the file: root -> column -> (time (s), values (n,)), chunks of
+    one root joined and sorted by time."""
+    parts: dict[str, list[tuple[np.ndarray, dict[str, np.ndarray]]]] = defaultdict(list)
+    for chunk in RrdReader(path).stream():
+        batch = chunk.to_record_batch()
+        if chunk.is_static or SIGNALS not in batch.schema.names:
+            continue
+        rows = batch.column(SIGNALS).flatten()  # one struct per row
+        ns = batch.column(TIMELINE).cast(pa.int64()).to_numpy()
+        fields = {f.name: rows.field(f.name).to_numpy() for f in rows.type}
+        parts[chunk.entity_path.strip("/").split("/")[0]].append((ns, fields))
+    signals = {}
+    for root, pieces in parts.items():
+        ns = np.concatenate([p[0] for p in pieces])
+        order = np.argsort(ns, kind="stable")
+        signals[root] = {
+            name: (ns[order] / 1e9, np.concatenate([p[1][name] for p in pieces])[order])
+            for name in pieces[0][1]
+        }
+    return signals
 
 
 def recording_components(path: str | Path) -> dict[str, set[str]]:

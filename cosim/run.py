@@ -25,7 +25,7 @@ from cosim.plants.base import PlantInputs
 from cosim.plants.linear import LinearPlant
 from cosim.road_builder import road_from_config
 from cosim.scenario import Scenario, to_toml
-from cosim.twin import build_lumped, corners_of
+from cosim.twin import LumpedModel, build_lumped, corners_of
 
 KMH = 1.0 / 3.6
 
@@ -205,14 +205,33 @@ def actuator_config(scenario: Scenario, source: Path | None) -> dict:
     return {"kind": "hydraulic", "params": path, "model": act.model}
 
 
-def build(
-    scenario: Scenario, source: Path | None = None, inputs: PlantInputs | None = None
-) -> Simulation:
-    """Assemble parameter set, inputs, actuators, plant and controller for ``scenario``.
+@dataclass
+class Car:
+    """The plant of a scenario and what it is built from, without a controller."""
 
-    ``inputs`` replaces the road and moments the scenario would give (the plant is fed exactly
-    these arrays, on the physics-step grid); the road object is still built for road mode.
-    """
+    params: ParameterSet
+    lumped: LumpedModel
+    corners: tuple[str, ...]
+    inputs: PlantInputs
+    road: roads.Road
+    plant: object
+    #: the ``[actuator]`` type, "none" for a car with struts only
+    actuator: str
+    #: the actuator bank the plant integrates (``cosim.actuators``)
+    actuator_bank: object
+    files: dict[str, str] = field(default_factory=dict)
+
+
+def build_car(
+    scenario: Scenario,
+    source: Path | None = None,
+    actuated: bool = True,
+    inputs: PlantInputs | None = None,
+) -> Car:
+    """The parameter set, inputs and plant of ``scenario``; ``actuated`` False gives the car
+    with struts only (the passive controller's). ``inputs`` replaces the road and moments the
+    scenario would give (the plant is fed exactly these arrays, on the physics-step grid); the
+    road object is still built for road mode."""
     vehicle, sim = scenario.vehicle, scenario.sim
     params = load_params(vehicle.params, relative_to=source.parent if source else None)
     model = vehicle.model
@@ -235,22 +254,18 @@ def build(
     )
     inputs = scenario_inputs if inputs is None else inputs
 
-    control = scenario.controller
-    spec = controller_registry.resolve(control.type, control.options(), source)
-    # a controller that drives no actuator (the passive one) gets a car with struts only
-    actuator = scenario.actuator.type if spec.actuated else "none"
-    act_cfg = actuator_config(scenario, source) if spec.actuated else {"kind": "none"}
-    has_seat = twin_model == "full-seat"
-    actuated = [*corners, "seat"] if has_seat else list(corners)
-    actuator_bank = actuator_from_config(act_cfg, channels=len(actuated))
+    actuator = scenario.actuator.type if actuated else "none"
+    act_cfg = actuator_config(scenario, source) if actuated else {"kind": "none"}
+    channels = [*corners, "seat"] if twin_model == "full-seat" else list(corners)
+    actuator_bank = actuator_from_config(act_cfg, channels=len(channels))
     command_names = tuple(
         ("act_demand_seat" if c == "seat" else corner_signal(actuator_bank.command, c))
-        for c in actuated
+        for c in channels
     )
     files: dict[str, str] = {}
     if sim.engine == "linear":
         plant = LinearPlant(
-            lumped, inputs, sim.timestep, actuator_bank, tuple(actuated), command_names
+            lumped, inputs, sim.timestep, actuator_bank, tuple(channels), command_names
         )
     else:
         from cosim.plants.build import build_mujoco_plant
@@ -270,23 +285,47 @@ def build(
             path_driver=None if scenario.driver is None else scenario.driver.model_dump(),
         )
         files["model.xml"] = plant.xml
+    return Car(params, lumped, corners, inputs, road, plant, actuator, actuator_bank, files)
+
+
+def build(
+    scenario: Scenario, source: Path | None = None, inputs: PlantInputs | None = None
+) -> Simulation:
+    """Assemble parameter set, inputs, actuators, plant (``build_car``) and controller for
+    ``scenario``; ``inputs`` as ``build_car`` takes them."""
+    control = scenario.controller
+    spec = controller_registry.resolve(control.type, control.options(), source)
+    # a controller that drives no actuator (the passive one) gets a car with struts only
+    car = build_car(scenario, source, spec.actuated, inputs)
+    twin_model, lumped = twin.twin_model(scenario.vehicle.model), car.lumped
     ctx = ControllerContext(
         model=twin_model,
-        corners=corners,
+        corners=car.corners,
         corner_x=lumped.corner_x,
         corner_y=lumped.corner_y,
-        vehicle=dict(params.values),
-        dt=sim.interval,
-        actuator=actuator,
-        has_seat=has_seat,
+        vehicle=dict(car.params.values),
+        dt=scenario.sim.interval,
+        actuator=car.actuator,
+        has_seat=twin_model == "full-seat",
         seat_x=lumped.seat_x,
         seat_y=lumped.seat_y,
         twin=lumped,
-        strut_per_wheel=tuple(plant.strut_per_wheel[: len(corners)]),
+        strut_per_wheel=tuple(car.plant.strut_per_wheel[: len(car.corners)]),
     )
-    controller = controller_registry.build_controller(spec, ctx, actuator_bank, source)
-    start = metrics_start(scenario, params)
-    return Simulation(scenario, params, corners, inputs, plant, controller, ctx, road, files, start)
+    controller = controller_registry.build_controller(spec, ctx, car.actuator_bank, source)
+    start = metrics_start(scenario, car.params)
+    return Simulation(
+        scenario,
+        car.params,
+        car.corners,
+        car.inputs,
+        car.plant,
+        controller,
+        ctx,
+        car.road,
+        car.files,
+        start,
+    )
 
 
 def master(sim: Simulation, plant=None) -> Master:
@@ -304,8 +343,17 @@ def master(sim: Simulation, plant=None) -> Master:
     )
 
 
-def execute(sim: Simulation, progress=None) -> Record:
-    return drive(master(sim), progress)
+def execute(sim: Simulation, progress=None, live=None) -> Record:
+    """Run the master loop of ``sim``; ``live`` (a ``cosim.live.LiveStream``) streams the
+    record to a viewer as it fills."""
+    m = master(sim)
+    if live is None:
+        return drive(m, progress)
+    live.begin(sim, m.record)
+    try:
+        return drive(m, live.progress(progress))
+    finally:
+        live.finish()
 
 
 #: plant signals always written to timeseries.parquet (when the plant has them)
@@ -375,7 +423,7 @@ def write(
 
         start = time.perf_counter()
         recording = run_data(sim, record, cols)
-        follow = "chassis" if sim.scenario.vehicle.test_mode == "road" else None
+        follow = recording_follow_body(sim)
         write_recording(
             out_dir / "recording.rrd",
             app_id="cosim",
@@ -391,6 +439,11 @@ def write(
     outputs.write_metrics(out_dir / "metrics.json", result)
     outputs.finish(out_dir)
     return RunResult(result, out_dir, record, recording)
+
+
+def recording_follow_body(sim: Simulation) -> str | None:
+    """The body the recording's 3D view follows: the chassis of a car driving a road."""
+    return "chassis" if sim.scenario.vehicle.test_mode == "road" else None
 
 
 def recording_root(name: str) -> str:
@@ -410,13 +463,19 @@ def run_scenario(
     force: bool = False,
     progress=None,
     rrd: bool = True,
+    live=None,
 ) -> RunResult:
-    """Build, run and write one scenario (with ``recording.rrd`` unless ``rrd`` is false)."""
+    """Build, run and write one scenario (with ``recording.rrd`` unless ``rrd`` is false),
+    streaming it to a viewer as it runs with ``live`` (a ``cosim.live.LiveStream``)."""
     wall_start = time.perf_counter()
     sim = build(scenario, source)
     out_dir = outputs.prepare(out_dir or default_run_dir(scenario), force)
     outputs.write_text(out_dir / "scenario.toml", to_toml(scenario))
-    if rrd and hasattr(sim.plant, "capture_poses"):
-        sim.plant.capture_poses(round(scenario.sim.duration / scenario.sim.interval) + 1)
-    record = execute(sim, progress)
+    if (rrd or live is not None) and hasattr(sim.plant, "capture_poses"):
+        from cosim.run_recording import display_stride
+
+        stride = display_stride(scenario)
+        rows = round(scenario.sim.duration / scenario.sim.interval) + 1
+        sim.plant.capture_poses(-(-rows // stride), stride)  # the recording's scene rows
+    record = execute(sim, progress, live)
     return write(sim, record, out_dir, wall_start, rrd)

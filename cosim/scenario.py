@@ -261,6 +261,16 @@ class Metrics(_Strict):
     start_s: float | None = Field(default=None, ge=0)
 
 
+class Output(_Strict):
+    """What a run writes besides its record. ``display_rate_hz``: the 3D scene of
+    ``recording.rrd`` (body poses, force arrows) at about this rate (Hz): every n-th exchange,
+    n the largest whole number with ``n * exchange interval <= 1 / display_rate_hz`` (at least
+    every exchange); the signals are at every exchange. 60 Hz plays smoothly on a 60 Hz display
+    and keeps a 600 s multibody recording under 300 MB."""
+
+    display_rate_hz: float = Field(default=60.0, gt=0)
+
+
 class Scenario(_Strict):
     name: str = "scenario"
     description: str = ""
@@ -273,6 +283,7 @@ class Scenario(_Strict):
     actuator: Actuator = Field(default_factory=Actuator)
     sim: Sim = Field(default_factory=Sim)
     metrics: Metrics = Field(default_factory=Metrics)
+    output: Output = Field(default_factory=Output)
 
     @model_validator(mode="after")
     def _engine_model(self):

@@ -10,7 +10,7 @@ from cosim import run, scenario
 from cosim.twin import GRAVITY
 from cosim.vehicle import passive_callbacks, tire_force
 from cosim.vehicle.driveline import open_differential
-from cosim.vehicle.driver import LOCK_RATE, STOP_BRAKE_GAIN, SpeedDriver
+from cosim.vehicle.driver import HOLD_DECEL, LOCK_RATE, SpeedDriver
 from cosim.vehicle.geometry import CORNERS
 from cosim.vehicle.magic_formula import forces_reference
 
@@ -161,7 +161,7 @@ def test_driver_shares(accel, driving):
     torque / |omega| (the full torque against the spin), held at LOCK_RATE near a lock."""
     cfg = {"speed_kp": 2.0, "speed_ki": 0.0, "brake_front_share": 0.7, "drive_rear_share": 0.8}
     mass, radius, v_ref, v = 1500.0, 0.3, 20.0, 19.5
-    spin = [60.0, 65.0, 0.25, -70.0]  # rad/s, the third wheel all but locked
+    spin = [60.0, 65.0, 0.5 * LOCK_RATE, -70.0]  # rad/s, the third wheel all but locked
     driver = SpeedDriver(
         cfg, _Profile(v_ref, accel), np.zeros(3), total_mass=mass, rolling_radius=radius,
         spin_rates=lambda: spin,
@@ -179,14 +179,43 @@ def test_driver_shares(accel, driving):
         assert driver.brake[2] == pytest.approx(wheel[2] / LOCK_RATE)
 
 
-def test_stopped_driver_holds_the_wheels():
+class _Stop:
+    """Braking at ``a`` (m/s^2, < 0) from ``v`` until t = 0.5 s, then stopped."""
+
+    def __init__(self, v, a):
+        self.v, self.a = v, a
+
+    def speed(self, t):
+        return np.where(t < 0.5, self.v, 0.0)
+
+    def accel(self, t):
+        return np.where(t < 0.5, self.a, 0.0)
+
+
+@pytest.mark.parametrize("accel", [-6.0, -1.0])
+def test_stopped_driver_holds_the_pedal(accel):
+    """Once the profile has stopped, each brake keeps its last braking torque (at least its
+    share of m HOLD_DECEL R), whatever the car does, as Coulomb friction: coefficient T_b /
+    max(|omega|, LOCK_RATE)."""
     cfg = {"speed_kp": 2.0, "speed_ki": 0.0, "brake_front_share": 0.7, "drive_rear_share": 0.8}
+    mass, radius = 1600.0, 0.3
+    spin = [1.0, -2.0, 0.0, 0.5 * LOCK_RATE]
     driver = SpeedDriver(
-        cfg, _Profile(0.0, 0.0), np.zeros(3), total_mass=1600.0, rolling_radius=0.3,
-        spin_rates=lambda: [1.0] * 4,
+        cfg, _Stop(5.0, accel), np.array([0.0, 1.0, 2.0]), total_mass=mass,
+        rolling_radius=radius, spin_rates=lambda: spin,
     )  # fmt: skip
-    driver.step(0, 0.1, 0.001)
-    assert driver.brake == pytest.approx([0.25 * 1600.0 * STOP_BRAKE_GAIN * 0.09] * 4)
+    shares = np.array([0.35, 0.35, 0.15, 0.15])
+    driver.step(0, 5.0, 0.001)  # braking on the profile: the PI's torque
+    braking = -shares * mass * accel * radius
+    np.testing.assert_allclose(driver.brake_torque, braking, rtol=1e-12)
+    for k, speed in [(1, 3.0), (2, 0.0)]:  # stopped: the pedal held, still moving, then standing
+        driver.step(k, speed, 0.001)
+        held = np.maximum(braking, shares * mass * HOLD_DECEL * radius)
+        np.testing.assert_allclose(driver.brake_torque, held, rtol=1e-12)
+        np.testing.assert_allclose(
+            driver.brake, held / np.maximum(np.abs(spin), LOCK_RATE), rtol=1e-12
+        )
+    assert driver.axle_drive == [0.0, 0.0]
 
 
 def _peak(coefficients, fz: float) -> tuple[float, float]:

@@ -124,10 +124,13 @@ LAYERS = {
     "controller design": (
         "cosim.analysis.linearize", "cosim.analysis.lqr_design", "cosim.controller_registry",
     ),
-    "runs": ("cosim.run", "cosim.run_recording", "cosim.force_loop", "cosim.batch"),
+    "runs": (
+        "cosim.run", "cosim.run_recording", "cosim.force_loop", "cosim.batch", "cosim.fmu_slave",
+    ),
     "analysis and sweeps": (
         "cosim.analysis", "cosim.compare", "cosim.kinematics", "cosim.compliance", "cosim.sweep",
         "cosim.tuning", "cosim.reproduce", "cosim.reproduce_road", "cosim.bench", "cosim.replay",
+        "cosim.live", "cosim.fmu_export",
     ),
     "API and CLI": ("cosim.api", "cosim.cli", "cosim"),
 }  # fmt: skip

@@ -17,6 +17,7 @@ from cosim.vehicle.magic_formula import (
     kinematic_slips,
     load_tire,
     relaxation_lengths,
+    slip_limits,
 )
 
 TIRE = load_tire("tire_235_60r16")
@@ -411,6 +412,47 @@ def test_relaxation_is_stable_where_explicit_euler_is_not():
     out = run(relax, 200, vx, 0.0, (1 + kappa_ss) * vx, fz)
     assert np.all(np.abs(out[:, 0]) <= abs(kappa_ss) * (1 + 1e-12))
     assert out[-1, 0] == pytest.approx(kappa_ss, rel=1e-12)
+
+
+@pytest.mark.parametrize(("fz", "gamma"), [(2000.0, 0.0), (FNOM, 0.0), (8000.0, 0.04)])
+def test_slip_limits_are_where_the_linear_force_reaches_the_friction_limit(fz, gamma):
+    """D_x / K_x and D_y / |C_alpha| from the pure-slip formulas written here: mu_x = PDX1 +
+    PDX2 dfz, K_x = Fz (PKX1 + PKX2 dfz) exp(PKX3 dfz); mu_y = (PDY1 + PDY2 dfz)(1 - PDY3
+    gamma^2), C_alpha = PKY1 Fz0 sin(2 atan(Fz / (PKY2 Fz0)))(1 - PKY3 |gamma|); the carcass
+    spring K / sigma deflected by sigma * limit carries the friction limit D."""
+    dfz = (fz - FNOM) / FNOM
+    dx = (P["PDX1"] + P["PDX2"] * dfz) * fz
+    kx = fz * (P["PKX1"] + P["PKX2"] * dfz) * math.exp(P["PKX3"] * dfz)
+    dy = (P["PDY1"] + P["PDY2"] * dfz) * (1 - P["PDY3"] * gamma**2) * fz
+    cy = P["PKY1"] * FNOM * math.sin(2 * math.atan(fz / (P["PKY2"] * FNOM)))
+    cy *= 1 - P["PKY3"] * abs(gamma)
+    lim_x, lim_y = slip_limits(TIRE, fz, gamma)
+    assert (lim_x, lim_y) == pytest.approx((dx / kx, abs(dy / cy)), rel=1e-13)  # PKY1 < 0
+    sk, sa = relaxation_lengths(TIRE, fz, gamma)
+    assert (kx / sk) * (sk * lim_x) == pytest.approx(dx, rel=1e-13)
+    assert 0.03 < lim_x < 0.08 and 0.05 < lim_y < 0.2  # rad: a passenger tire's few degrees
+
+
+def test_a_locked_wheel_coming_to_rest_keeps_only_the_carcass_deflection():
+    """A locked wheel sliding (steady slip -1) keeps its relaxed slip at -1 while the car moves
+    faster than VXLOW; below it the slip is held within |V_sx| / VXLOW, and standing, within
+    the deflection limit D_x / K_x: the carcass springs back over D_x / C_x (a few cm), not
+    over sigma (the linear law's wound-up deflection, 0.8 m, which would push the standing car
+    with the sliding force until it had moved that far)."""
+    relax = SlipRelaxation(TIRE, 1)
+    relax.kappa[:] = -1.0
+    out = run(relax, 200, 5.0, 0.0, 0.0, FNOM)  # sliding at 5 m/s
+    np.testing.assert_allclose(out[:, 0], -1.0, rtol=1e-12)
+    out = run(relax, 1, 0.3, 0.0, 0.0, FNOM)  # 0.3 m/s: at most 0.3 / VXLOW
+    assert out[-1, 0] == pytest.approx(-0.3 / P["VXLOW"], rel=1e-12)
+    out = run(relax, 1, 0.0, 0.0, 0.0, FNOM)  # standing
+    lim_x, _ = slip_limits(TIRE, FNOM, 0.0)
+    assert out[-1, 0] == pytest.approx(-lim_x, rel=1e-12)
+    fx, _ = fx_fy(out[-1, 0], 0.0, 0.0, FNOM)
+    assert abs(fx) < P["PDX1"] * FNOM  # below the friction limit: the patch sticks
+    relax.kappa[:] = 0.5 * lim_x  # and within the limit the state is the linear law's
+    out = run(relax, 100, 0.0, 0.0, 0.0, FNOM)
+    assert np.all(out[:, 0] == 0.5 * lim_x)
 
 
 def test_lift_off_clears_the_relaxed_slips():

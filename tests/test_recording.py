@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import psutil
 import pytest
+import rerun as rr
 from rerun.chunk import RrdReader
 
 from cosim import recording as rec
@@ -107,24 +108,14 @@ def test_scene_from_mujoco_keeps_visible_primitives_on_their_bodies(model):
 
 def test_every_series_reads_back_exactly_with_ns_times(written):
     path, roots = written
-    series = rec.read_recording_series(path)
-    expected = {
-        rec.signal_entity(root, column, run.controller_columns): values
-        for root, run in roots.items()
-        for column, values in run.columns.items()
-        if column != "time"
-    }
-    assert set(series) == set(expected)
+    signals = rec.read_recording_signals(path)
+    assert set(signals) == set(roots)
     ns = np.round(np.arange(N) * DT * 1e9)
-    for entity, values in expected.items():
-        time_s, got = series[entity]
-        np.testing.assert_array_equal(np.round(time_s * 1e9), ns)
-        np.testing.assert_array_equal(got, values)
-    assert "/passive/signals/body/heave_acc" in series
-    assert "/fuzzy/signals/actuators/valve_fl" in series
-    assert "/fuzzy/signals/controller/fuzzy_force" in series
-    assert "/passive/signals/other/fuzzy_force" in series  # not a monitor of that root
-    assert "/passive/signals/other/closure_fl" in series
+    for root, run in roots.items():
+        assert set(signals[root]) == set(run.columns) - {"time"}
+        for column, (time_s, got) in signals[root].items():
+            np.testing.assert_array_equal(np.round(time_s * 1e9), ns)
+            np.testing.assert_array_equal(got, run.columns[column])
 
 
 def test_scene_has_every_body_transform_and_its_shapes(written, model):
@@ -164,9 +155,125 @@ def test_recording_stores_a_blueprint_overlaying_the_roots(written):
                 stored.setdefault(name, []).extend(batch.column(name).to_pylist())
     assert stored["TimePanelBlueprint:timeline"] == [["sim_time"]]
     queries = {q for rules in stored["ViewContents:query"] for q in rules}
-    body_panel = {"+ /passive/signals/body/**", "+ /fuzzy/signals/body/**"}
-    assert body_panel <= queries and "+ /fuzzy/signals/controller/**" in queries
+    assert {"+ /passive/signals", "+ /fuzzy/signals"} <= queries
     assert {"+ /passive/scene/**", "+ /fuzzy/scene/**"} <= queries
+    panels = _panels(path)
+    assert panels["tire loads (N)"] == {"passive": ["tire_load_fl"], "fuzzy": ["tire_load_fl"]}
+    assert panels["controller internals"] == {"fuzzy": ["fuzzy_force"]}  # that root's monitor
+    other = {root: sorted(columns) for root, columns in panels["other"].items()}
+    assert other == {"passive": ["closure_fl", "fuzzy_force"], "fuzzy": ["closure_fl"]}
+
+
+def _blueprint_rows(path) -> dict[str, dict[str, list]]:
+    """Blueprint entity path -> component -> its logged values."""
+    reader = RrdReader(path)
+    rows: dict[str, dict[str, list]] = {}
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if ":" in name:
+                rows.setdefault(chunk.entity_path, {})[name] = batch.column(name).to_pylist()
+    return rows
+
+
+def _panels(path) -> dict[str, dict[str, list[str]]]:
+    """Each time-series view's name -> root -> the columns it draws (the signal-struct fields
+    its line visualizers select), in the order of the lines."""
+    rows = _blueprint_rows(path)
+    names = {
+        entity: values["ViewBlueprint:display_name"][0][0]
+        for entity, values in rows.items()
+        if values.get("ViewBlueprint:class_identifier") == [["TimeSeries"]]
+    }
+    panels: dict[str, dict[str, list[str]]] = {name: {} for name in names.values()}
+    for entity in rows:  # the lines of a view in no particular order (their ids are random)
+        values = rows[entity]
+        if "VisualizerInstruction:component_map" not in values:
+            continue
+        view, rest = entity.split("/ViewContents/overrides/")
+        root = rest.split("/")[0]
+        ((mapping,),) = values["VisualizerInstruction:component_map"]
+        assert mapping["target"] == "Scalars:scalars" and mapping["source_component"] == rec.SIGNALS
+        panels[names[view]].setdefault(root, []).append(mapping["selector"].removeprefix("."))
+    return panels
+
+
+#: the units of the fixture's columns, by hand
+UNITS = {"heave_acc": "m/s^2", "susp_travel_fl": "m", "tire_load_fl": "N", "act_force_fl": "N"}
+UNITS |= {"act_demand_fl": "N", "valve_fl": "V"}
+
+
+def test_every_panel_holds_one_unit_and_names_it(written):
+    path, roots = written
+    panels = _panels(path)
+    shown = [c for by_root in panels.values() for cs in by_root.values() for c in cs]
+    assert len(shown) == sum(len(run.columns) - 1 for run in roots.values())  # each once
+    for name, by_root in panels.items():
+        units = {UNITS.get(c, "") for cs in by_root.values() for c in cs}
+        assert len(units) == 1, (name, by_root)
+        (unit,) = units
+        assert name.endswith(f"({unit})") if unit else "(" not in name
+    assert sorted(panels["actuator demand vs force fl (N)"]["fuzzy"]) == [
+        "act_demand_fl",
+        "act_force_fl",
+    ]
+
+
+def test_the_eye_frames_every_body_at_the_start(written):
+    """Every body origin at t = 0 lies inside the 3D view's field of view (rerun's eye: 55 deg
+    vertically; a view 0.55 as wide as tall, as beside the panels, sees 16 deg either side)
+    and the car is not a dot (its farthest body at least 4 deg off the line of sight)."""
+    path = written[0]
+    (eye,) = [v for e, v in _blueprint_rows(path).items() if e.endswith("/EyeControls3D")]
+    position = np.array(eye["EyeControls3D:position"][0][0])
+    target = np.array(eye["EyeControls3D:look_target"][0][0])
+    poses = rec.read_recording_series(path, "Transform3D:translation")
+    points = np.array([values[0] for _, values in poses.values()])  # each body at t = 0
+    sight = (target - position) / np.linalg.norm(target - position)
+    rays = points - position
+    angles = np.degrees(np.arccos(rays @ sight / np.linalg.norm(rays, axis=1)))
+    assert angles.max() < 16.0
+    assert angles.max() > 4.0
+    assert position[0] > target[0] and position[1] > target[1] and position[2] > target[2]
+
+
+def test_log_rows_in_slices_log_what_one_call_logs(model, tmp_path):
+    """The live stream's batches: ``log_rows`` over consecutive ranges gives exactly the rows of
+    one ``write_recording``; the scene is at the rows 0, 7, 14, ... only."""
+    stride = 7
+    poses = _body_poses(model, N)
+    scene_poses = {name: (p[::stride], q[::stride]) for name, (p, q) in poses.items()}
+    arrows = {"act_fl": (scene_poses["arm"][0], np.tile([0.0, 0.0, 0.1], (len(range(0, N, 7)), 1)))}
+    run = rec.RunData(
+        _columns(3), rec.scene_from_mujoco(model), scene_poses, arrows=arrows, scene_stride=stride
+    )
+    whole, sliced = tmp_path / "whole.rrd", tmp_path / "sliced.rrd"
+    rec.write_recording(whole, app_id="cosim-test", roots={"r": run})
+    stream = rr.RecordingStream("cosim-test", send_properties=False)
+    stream.save(sliced, default_blueprint=rec.blueprint({"r": run}))
+    rec.log_static(stream, "r", run)
+    for start, stop in ((0, 500), (500, 500), (500, 1203), (1203, N)):
+        rec.log_rows(stream, "r", run, start, stop)
+    stream.flush()
+    stream.disconnect()
+    a, b = rec.read_recording_signals(whole)["r"], rec.read_recording_signals(sliced)["r"]
+    assert set(a) == set(b) == set(run.columns) - {"time"}
+    for column in a:
+        np.testing.assert_array_equal(a[column][0], b[column][0])
+        np.testing.assert_array_equal(a[column][1], b[column][1])
+    for component in ("Transform3D:translation", "Arrows3D:vectors"):
+        a, b = (
+            rec.read_recording_series(whole, component),
+            rec.read_recording_series(sliced, component),
+        )
+        assert set(a) == set(b) and a
+        for entity in a:
+            np.testing.assert_array_equal(a[entity][0], b[entity][0])
+            np.testing.assert_array_equal(a[entity][1], b[entity][1])
+    time_s, _ = rec.read_recording_series(whole, "Transform3D:translation")["/r/scene/bodies/arm"]
+    np.testing.assert_array_equal(
+        np.round(time_s * 1e9), np.round(np.arange(0, N, stride) * DT * 1e9)
+    )
 
 
 def test_rerun_cli_verifies_the_file(written):
@@ -185,14 +292,16 @@ def test_recordings_written_in_turn_do_not_mix(tmp_path):
     for name in ("a", "b"):
         run = rec.RunData({"time": np.arange(5) * DT, "heave": np.arange(5.0)})
         rec.write_recording(tmp_path / f"{name}.rrd", app_id="cosim-test", roots={name: run})
-    assert set(rec.read_recording_series(tmp_path / "b.rrd")) == {"/b/signals/body/heave"}
+    assert set(rec.read_recording_signals(tmp_path / "b.rrd")) == {"b"}
 
 
 def test_pose_rows_must_match_the_run(tmp_path):
     run = rec.RunData(
         {"time": np.arange(5) * DT}, body_poses={"x": (np.zeros((4, 3)), np.zeros((4, 4)))}
     )
-    with pytest.raises(ValueError, match=r"r: body_poses\['x'\] has 4 rows, the run has 5"):
+    with pytest.raises(
+        ValueError, match=r"r: body_poses\['x'\] has 4 rows, the run has 5 scene rows"
+    ):
         rec.write_recording(tmp_path / "r.rrd", app_id="cosim-test", roots={"r": run})
     assert not any(tmp_path.iterdir())  # refused before any file was opened
 
@@ -211,23 +320,33 @@ def test_lumped_poses_rotate_pitch_then_roll_like_mujoco():
     np.testing.assert_allclose(poses["wheel_rl"][0][0], [-1.4, 0.75, 0.3])
 
 
-def test_signal_groups():
-    groups = {
-        "heave_acc": "body",
-        "seat_acc": "body",
-        "pitch_rate": "body",
-        "susp_travel_fl": "suspension",
-        "wheel_vel_r": "suspension",
-        "tire_load": "tires",
-        "road_rate_fl": "road",
-        "act_demand_seat": "actuators",
-        "valve_rr": "actuators",
-        "closure_fl": "other",
+def test_signal_panels_one_quantity_and_unit_each():
+    panels = {
+        "heave_acc": ("body accelerations (m/s^2)", "m/s^2"),
+        "seat_acc": ("body accelerations (m/s^2)", "m/s^2"),
+        "pitch_acc": ("body angular accelerations (rad/s^2)", "rad/s^2"),
+        "heave": ("body displacements (m)", "m"),
+        "pitch": ("body angles (rad)", "rad"),
+        "pitch_rate": ("body rates (rad/s)", "rad/s"),
+        "heave_vel": ("body velocities (m/s)", "m/s"),
+        "susp_travel_fl": ("suspension travel (m)", "m"),
+        "susp_vel_r": ("suspension velocities (m/s)", "m/s"),
+        "tire_load": ("tire loads (N)", "N"),
+        "road_fl": ("road (m)", "m"),
+        "act_demand_seat": ("actuator demand vs force seat (N)", "N"),
+        "act_force_rr": ("actuator demand vs force rr (N)", "N"),
+        "act_force": ("actuator demand vs force (N)", "N"),
+        "valve_rr": ("valve voltages (V)", "V"),
+        "fuzzy_pitch_moment": ("controller moments (N m)", "N m"),
+        "smc_s_roll": ("sliding surfaces, angular (rad/s)", "rad/s"),
+        "smc_s_wheel_fl": ("sliding surfaces (m/s)", "m/s"),
+        "closure_fl": ("other", ""),
     }
-    assert {name: rec.signal_group(name) for name in groups} == groups
+    assert {name: rec.signal_panel(name) for name in panels} == panels
     monitors = ("sky_force", "act_demand_fl")
-    assert rec.signal_group("sky_force", monitors) == "controller"
-    assert rec.signal_group("act_demand_fl", monitors) == "actuators"  # beside act_force_fl
+    assert rec.signal_panel("sky_force", monitors) == ("controller internals", "")
+    # an outer loop's demand sits beside the force it asks for
+    assert rec.signal_panel("act_demand_fl", monitors) == rec.signal_panel("act_force_fl")
 
 
 def test_replay_without_a_display_says_so(written, monkeypatch, capsys):

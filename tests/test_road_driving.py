@@ -129,17 +129,69 @@ def test_roll_gradient_on_the_circle_is_the_kc_prediction(cornering):
     """The body's roll per g on the 45 km/h circle, both ways, against the one predicted from
     the K&C roll stiffness and roll axis (``roll_gradient.predicted``). The stiffness part holds
     to 2 % (the test above); the prediction's roll moment is the sprung mass's alone on its arm
-    above the design-height roll axis. The measured gradient is 20 % above it (an effective arm
-    of 0.58 m, above the CG's 0.55 m): the prediction leaves out the unsprung masses (340 of
-    this car's 1668 kg, their lateral inertia at wheel-centre height reacted through the links)
-    and the roll centres' migration with roll, not yet quantified, so the bound is 25 %; left
-    and right agree to 5 % (a symmetric car)."""
+    above the design-height roll axis. The measured gradient is 20 % above it, most of it the
+    unsprung parts' lateral load, which the prediction leaves out (taken apart in the test
+    below), so the bound is 25 %; left and right agree to 5 % (a symmetric car)."""
     predicted = roll_gradient.predicted(load_params("multibody_road")).gradient_deg_per_g
     left, right = (cornering[45.0, way]["roll_gradient"] for way in ("left", "right"))
     print(f"roll gradient: measured left {left:.3f}, right {right:.3f} deg/g; K&C {predicted:.3f}")
     assert left == pytest.approx(right, rel=0.05)
     assert left == pytest.approx(predicted, rel=0.25)
     assert right == pytest.approx(predicted, rel=0.25)
+
+
+def _standing_roll(plant, force: float = 0.0, height: float | None = None) -> float:
+    """The roll (rad) of the car standing on the flat road after 3 s with a lateral ``force``
+    (N, +y) on the chassis at world ``height`` (m; default its CG), under the model's gravity."""
+    m, d = plant.model, plant.data
+    chassis = m.body("chassis").id
+    plant.reset()
+    d.qvel[:] = 0.0
+    arm = 0.0 if height is None else height - d.xipos[chassis, 2]
+    for _ in range(round(3.0 / plant.dt)):
+        d.xfrc_applied[chassis, 1] = force
+        d.xfrc_applied[chassis, 3] = -arm * force  # the force moved to ``height``
+        plant.tires.before_step(plant.dt)
+        mujoco.mj_step(m, d)
+    d.xfrc_applied[:] = 0.0
+    return pitch_roll(d.qpos[3:7].tolist())[1]
+
+
+@pytest.mark.slow
+def test_roll_gradient_gap_taken_apart(cornering):
+    """The circle's gradient over the K&C prediction (``roll_gradient``'s docstring), on the
+    standing car at 0.3 g: (1) the sprung mass's lateral load m_s a_y alone, at its CG, gives
+    the prediction within 5 %, its force-based roll axis (where a lateral force on the
+    chassis rolls it not at all; the roll is linear in the force's height) within 2 cm of the
+    K&C roll axis at the CG; (2) every body's lateral load (gravity tilted by a_y, the d'Alembert
+    load of a steady turn but for the wheels' gyroscopic moments) gives the circle's gradient
+    within 3 %: the gap is the unsprung parts' lateral load, which the prediction leaves out."""
+    sc, src = scenario.load(CIRCLE, ["sim.duration=0.1"])
+    plant = run.build(sc, src).plant
+    p = roll_gradient.predicted(load_params("multibody_road"))
+    share = 0.3  # g
+    force = p.sprung_mass * GRAVITY * share
+    level = _standing_roll(plant)
+    cg = float(plant.data.xipos[plant.model.body("chassis").id, 2])
+    low, high = 0.25, cg  # m: two heights of the force
+    rolls = [_standing_roll(plant, force, h) - level for h in (low, high)]
+    sprung_only = -math.degrees(rolls[1]) / share  # a force to +y rolls the car right side up
+    axis = high - rolls[1] * (high - low) / (rolls[1] - rolls[0])  # where the roll is 0
+    kc_axis = load_params("multibody_road")["cg_height"] - p.roll_arm
+    gravity = plant.model.opt.gravity.copy()
+    try:
+        plant.model.opt.gravity[:] = [0.0, share * GRAVITY, -GRAVITY]
+        whole_car = -math.degrees(_standing_roll(plant) - level) / share
+    finally:
+        plant.model.opt.gravity[:] = gravity
+    circle = cornering[45.0, "left"]["roll_gradient"]
+    print(f"roll gradient: K&C {p.gradient_deg_per_g:.3f}, sprung load alone "
+          f"{sprung_only:.3f}, every body's {whole_car:.3f}, circle {circle:.3f} deg/g; "
+          f"force-based roll axis {axis:.4f} m, K&C {kc_axis:.4f} m")  # fmt: skip
+    assert sprung_only == pytest.approx(p.gradient_deg_per_g, rel=0.05)
+    assert axis == pytest.approx(kc_axis, abs=0.02)
+    assert whole_car == pytest.approx(circle, rel=0.03)
+    assert whole_car - sprung_only > 0.1 * p.gradient_deg_per_g  # the unsprung part: large
 
 
 def test_a_circle_needs_a_flat_road():

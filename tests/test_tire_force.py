@@ -78,7 +78,7 @@ def tire_inputs(sim):
         )
         fz = max(k * delta + damping * delta_dot, 0.0) if delta > 0 else 0.0
         vx, vy = v[3:] @ x_dir, v[3:] @ y_dir
-        omega = d.qvel[plant._spin_dofs[i]]
+        omega = v[:3] @ y_w  # the wheel's absolute spin: its joint's rate and its carrier's
         rows.append((x_dir, y_dir, contact, math.asin(y_w[2]), fz, vx, vy, omega, rl))
     return rows
 
@@ -136,14 +136,15 @@ def test_callback_leaves_any_other_mjdata_alone(mf_sim):
 
 def test_relaxation_is_slip_relaxation(mf_sim):
     """The element's slip update over one step from the inputs its callback held equals
-    ``SlipRelaxation.step`` on the same tire inputs computed here."""
+    ``SlipRelaxation.step`` on the same tire inputs computed here, also where it holds a slip
+    state beyond its bound (the right rear's) at the bound."""
     plant = mf_sim.plant
     m, d, tires = plant.model, plant.data, plant.tires
     plant.reset()
     d.qvel[1] += 0.8
     d.qvel[plant._spin_dofs[0]] *= 0.9  # a braked front left wheel
     d.qvel[plant._spin_dofs[3]] *= 1.05  # a driven rear right one
-    tires.slips[:] = [[0.01, 0.0], [0.0, -0.02], [0.03, 0.01], [-0.01, 0.0]]
+    tires.slips[:] = [[0.01, 0.0], [0.0, -0.02], [0.03, 0.01], [-0.3, 0.2]]
     reference = SlipRelaxation(tires.coefficients, 4)
     reference.kappa[:], reference.alpha[:] = tires.slips[:, 0], tires.slips[:, 1]
     mujoco.mj_forward(m, d)
@@ -156,6 +157,9 @@ def test_relaxation_is_slip_relaxation(mf_sim):
     assert np.abs(tires.slips - before).max() > 1e-4  # the step moved the slips
     np.testing.assert_allclose(tires.slips[:, 0], kappa, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(tires.slips[:, 1], alpha, rtol=1e-9, atol=1e-12)
+    bounds = [tire_force.HELD.index(f"bound_{s}") for s in ("kappa", "alpha")]
+    np.testing.assert_array_equal(tires.slips[3], [-1.0, 1.0] * tires.held[3, bounds])
+    assert np.all(np.abs(tires.slips[:3]) < tires.held[:3, bounds])
 
 
 def test_tire_model_keys(tmp_path):

@@ -134,7 +134,7 @@ def test_callback_progressive_rate(rig_sim):
     m, d, tires = plant.model, plant.data, plant.tires
     k2 = 4.0e6
     progressive = tire_force.MagicFormulaTires(
-        m, d, tires.coefficients, wheels=plant._wheel_bodies, spin_dofs=plant._spin_dofs,
+        m, d, tires.coefficients, wheels=plant._wheel_bodies,
         right=[c.endswith("r") for c in CORNERS], radius=plant.spec.tire_radius,
         rates=list(rates(rig_sim)), progressive_rate=k2, damping=DAMPING,
         low_speed_damping=tires.low_speed_damping,

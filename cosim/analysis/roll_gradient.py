@@ -14,6 +14,23 @@ weight adds m_s g h phi, so phi per g = m_s g h / (K_phi_f + K_phi_r - m_s g h) 
 Measurement: the record's ``roll`` (rad, right side down positive) over its lateral acceleration
 (m/s^2, positive to the left): on a left-hand circle both are positive, on a right-hand one both
 negative, so the gradient is positive either way.
+
+The gap between them (``multibody_road``: 3.49 deg/g predicted, 4.18 measured on the 40 m
+circle, +20 %), taken apart on the standing car (``tests/test_road_driving.py``):
+
+- the sprung mass's lateral load alone, a force m_s a_y at the chassis's CG: 3.59 deg/g
+  (+3 %). The force-based roll axis, the height at which a lateral force on the chassis rolls
+  it not at all (the roll is linear in that height), is at 0.051 m, 1 cm below the kinematic
+  axis at the CG (0.061 m): the arm is 2 % longer, the rest the rates' slopes at design;
+- every body's lateral load, the car's unsprung parts (wheels, uprights, links, struts: 342
+  of its 1668 kg) included, as in the turn (gravity tilted by a_y): 4.12 deg/g (+18 %). The
+  prediction leaves the unsprung lateral inertia out; it is not carried to the tires without
+  rolling the body: the uprights' lateral load at wheel-centre height is reacted through the
+  links, whose instant centres turn it into a roll moment on the body (about 0.5 deg/g here,
+  an eighth of the gradient);
+- the rest, 4.12 -> 4.18 (1.5 %), is the running car's (tire forces of the rolling tires,
+  gyroscopic moments of the spinning wheels). The roll centres' migration with roll is not a
+  part: the circle's roll is linear in a_y (4.18-4.20 deg/g from 0.08 to 0.4 g, through 0).
 """
 
 from __future__ import annotations

@@ -112,7 +112,8 @@ class MujocoPlant:
         self._fresh = False
         self._warning_numbers = self.data.warning.number  # a live view of MjData's counters
         self.pose_positions = self.pose_quaternions = np.zeros((0, model.nbody, 3))
-        self._n_poses = self._pose_capacity = 0
+        self._n_poses = self._pose_capacity = self._pose_wait = 0
+        self._pose_stride = 1
 
     # -- Plant protocol -------------------------------------------------------------------
     def reset(self) -> None:
@@ -128,7 +129,7 @@ class MujocoPlant:
         self._next_sample = 0
         self.warning_count = 0
         self._fresh = False
-        self._n_poses = 0
+        self._n_poses = self._pose_wait = 0
 
     def apply(self, commands: list[float]) -> None:
         self._hold(commands)
@@ -153,9 +154,12 @@ class MujocoPlant:
             self._fresh = True
         self._measure(out)
         if self._n_poses < self._pose_capacity:
-            self.pose_positions[self._n_poses] = self.data.xpos
-            self.pose_quaternions[self._n_poses] = self.data.xquat
-            self._n_poses += 1
+            if not self._pose_wait:
+                self.pose_positions[self._n_poses] = self.data.xpos
+                self.pose_quaternions[self._n_poses] = self.data.xquat
+                self._n_poses += 1
+                self._pose_wait = self._pose_stride
+            self._pose_wait -= 1
 
     @property
     def strut_per_wheel(self) -> list[float]:
@@ -163,12 +167,15 @@ class MujocoPlant:
         act at the wheel, as the twin's)."""
         return [1.0] * self.actuator.channels
 
-    def capture_poses(self, n_samples: int) -> None:
-        """Keep every body's world pose (``xpos``, ``xquat`` w-x-y-z) at each ``measure`` call,
-        up to ``n_samples``, in ``pose_positions`` (n, nbody, 3) and ``pose_quaternions``."""
+    def capture_poses(self, n_samples: int, stride: int = 1) -> None:
+        """Keep every body's world pose (``xpos``, ``xquat`` w-x-y-z) at every ``stride``-th
+        ``measure`` call since ``reset`` (calls 0, stride, 2 stride, ...: the recording's scene
+        rows), up to ``n_samples``, in ``pose_positions`` (n, nbody, 3) and
+        ``pose_quaternions``."""
         self.pose_positions = np.zeros((n_samples, self.model.nbody, 3))
         self.pose_quaternions = np.zeros((n_samples, self.model.nbody, 4))
-        self._n_poses, self._pose_capacity = 0, n_samples
+        self._n_poses, self._pose_capacity, self._pose_wait = 0, n_samples, 0
+        self._pose_stride = stride
 
     # -- the actuators, for a batch that steps the physics itself -------------------------
     @property

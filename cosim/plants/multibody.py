@@ -450,7 +450,6 @@ class MultibodyPlant(MujocoPlant):
             self.data,
             self.spec.tire_coefficients,
             wheels=self._wheel_bodies,
-            spin_dofs=self._spin_dofs,
             right=[c.endswith("r") for c in CORNERS],
             radius=self.spec.tire_radius,
             rates=[params[f"tire_rate_{axle(c)}"] for c in CORNERS],

@@ -87,6 +87,18 @@ integrator ``s += dt*V_slip/sigma`` (the deflection of a parked tire). The lengt
 at ``SIGMA_MIN``; a tire off the ground (``Fz <= 0``) has no deflection (state 0). Without
 relaxation, ``kinematic_slips`` gives the steady slips, with ``|Vx|`` floored at ``VXLOW``.
 
+The state is the carcass's deflection over the relaxation length (``u = sigma*kappa'``, on a
+carcass spring ``K/sigma``), and a carcass cannot deflect further than the friction lets it:
+once its spring's force ``K*kappa'`` reaches the friction limit ``D`` the patch slides instead.
+So after each step the relaxed slips are held within ``slip_limits``' ``D_x/K_xkappa`` and
+``D_y/|C_Falpha|`` (``D = mu*Fz`` of the pure-slip formulas, ``K``, ``C`` the slip stiffnesses
+at zero slip: 0.045-0.065 and 0.055-0.067 rad for this project's set over 2-7 kN), or within
+the steady slip ``|V_slip|/max(|Vx|, VXLOW)`` where that is larger: a sliding tire still
+reaches its sliding slip (a locked wheel's -1), and below these limits the relaxation law is
+untouched. Without the limit a locked wheel's slip state winds up to the sliding slip, a
+deflection ``sigma`` (0.8 m at the nominal load) instead of ``D/C`` (4 cm), which at standstill
+(where the state no longer decays) pushes the car backwards with the full sliding force.
+
 At ``Fz <= 0`` every output is 0 (lift-off). Left out: the aligning moment Mz and overturning
 moment Mx (the plant applies Fx, Fy at the contact point), turn slip, inflation pressure
 (PPX*, PPY*), the effective rolling radius law (BREFF, DREFF, FREFF: the plant gives ``Re``),
@@ -506,6 +518,34 @@ def relaxation_lengths(c: TireCoefficients, fz, gamma):
     return np.maximum(sk, SIGMA_MIN), np.maximum(sa, SIGMA_MIN)
 
 
+def slip_limits(c: TireCoefficients, fz, gamma):
+    """``(D_x/K_xkappa, D_y/|C_Falpha|)`` at loads ``fz`` and inclinations ``gamma``: the slips
+    at which the linear force ``K*slip`` reaches the friction limit ``D = mu*Fz`` (the pure
+    slip formulas' ``Dx``, ``Dy``, ``Kxk``, ``Kya``), the carcass's largest relaxed slips
+    (docstring); 0 at ``fz <= 0``."""
+    p = c.values
+    fz = np.maximum(fz, 0.0)
+    fz0 = p["FNOMIN"] * p["LFZO"]
+    dfz = (fz - fz0) / fz0
+    gx, gy = np.asarray(gamma) * p["LGAX"], np.asarray(gamma) * p["LGAY"]
+    mux = (p["PDX1"] + p["PDX2"] * dfz) * (1 - p["PDX3"] * gx**2) * p["LMUX"]
+    muy = (p["PDY1"] + p["PDY2"] * dfz) * (1 - p["PDY3"] * gy**2) * p["LMUY"]
+    kx = np.abs((p["PKX1"] + p["PKX2"] * dfz) * np.exp(p["PKX3"] * dfz) * p["LKX"])
+    ky = p["PKY1"] * fz0 * np.sin(2 * np.arctan(fz / (p["PKY2"] * fz0)))
+    ky = np.abs(ky * (1 - p["PKY3"] * np.abs(gy)) * p["LKY"])
+    lim_x = np.abs(mux) / kx  # Dx / Kxk, the load cancelling
+    lim_y = np.divide(np.abs(muy) * fz, ky, out=np.zeros_like(ky), where=ky > 0)
+    return lim_x * np.greater(fz, 0.0), lim_y
+
+
+def slip_bounds(c: TireCoefficients, fz, gamma, vx, v_slip_x, v_slip_y):
+    """The bounds of the relaxed slips' magnitudes after a step: ``slip_limits`` or the steady
+    slips ``|V_slip|/max(|Vx|, VXLOW)`` where larger (docstring)."""
+    lim_x, lim_y = slip_limits(c, fz, gamma)
+    v = np.maximum(np.abs(vx), c.values["VXLOW"])
+    return np.maximum(lim_x, np.abs(v_slip_x) / v), np.maximum(lim_y, np.abs(v_slip_y) / v)
+
+
 def relax(state, v_slip, speed, sigma, dt: float):
     """One exact step of ``d s/dt = (v_slip - speed*s)/sigma`` with the inputs held over
     ``dt`` (docstring): ``exp(-a)*s + phi(a)*dt/sigma*v_slip``, ``a = speed*dt/sigma``."""
@@ -528,12 +568,18 @@ class SlipRelaxation:
     def step(self, dt: float, vx, vy, omega, re, fz, gamma):
         """Advance by ``dt`` (s) with the contact's forward and lateral speeds ``vx``, ``vy``,
         the spin rates ``omega``, rolling radii ``re``, loads ``fz`` and inclinations
-        ``gamma`` held over the step; returns ``(kappa, alpha)``."""
-        sk, sa = relaxation_lengths(self.coefficients, fz, gamma)
+        ``gamma`` held over the step, the slips then held within ``slip_bounds``; returns
+        ``(kappa, alpha)``."""
+        c = self.coefficients
+        sk, sa = relaxation_lengths(c, fz, gamma)
         loaded = np.greater(fz, 0.0)
         speed = np.abs(vx)
-        self.kappa[:] = relax(self.kappa, omega * re - vx, speed, sk, dt) * loaded
-        self.alpha[:] = relax(self.alpha, vy, speed, sa, dt) * loaded
+        v_sx = omega * re - vx
+        bound_k, bound_a = slip_bounds(c, fz, gamma, vx, v_sx, vy)
+        kappa = np.clip(relax(self.kappa, v_sx, speed, sk, dt), -bound_k, bound_k)
+        alpha = np.clip(relax(self.alpha, vy, speed, sa, dt), -bound_a, bound_a)
+        self.kappa[:] = kappa * loaded
+        self.alpha[:] = alpha * loaded
         return self.kappa, self.alpha
 
 

@@ -31,12 +31,17 @@ Per tire, from the ``MjData`` of the step's velocity stage (ISO W axes at the co
   (``[multibody.tire] progressive_rate``, N/m^2, default 0) and the damping ``c``
   (``[multibody.tire] damping``), along world z at ``q``;
 - the wheel-centre velocity (from ``cvel``) along ``x_W``, ``y_W``: ``Vx``, ``Vy``; spin
-  ``Omega`` from ``qvel`` of ``spin_c``; rolling radius ``Re = Rl``;
+  ``Omega`` the wheel's absolute angular velocity (``cvel``) along ``y_w``: the spin joint's
+  rate plus its carrier's rotation about the axis (the upright pitching with the suspension
+  and the body), so that ``V_sx = Omega Re - Vx`` is the contact point's slip velocity also for
+  a braked, standing wheel; rolling radius ``Re = Rl``;
 - the slips the formula takes are the relaxed ones (``magic_formula.SlipRelaxation``'s law),
   state of this element: ``relax`` steps them once per physics step, between steps, with the
   inputs the callback held at the last forward pass (zero-order hold over the step). The
   callback itself never changes state: ``mj_forward`` and RK4's stages call it too (with RK4
-  the held inputs are those of its last stage);
+  the held inputs are those of its last stage); after each step they are held within
+  ``magic_formula.slip_bounds`` (the carcass's deflection limit; ``HELD``'s ``bound_kappa``,
+  ``bound_alpha``, from ``compile_slip_limits``);
 - low-speed damping: at standstill the relaxation law is an undamped spring
   (``sigma_alpha d(alpha)/dt = Vy``: ``alpha = y / sigma_alpha``, a lateral rate
   ``|C_Falpha| / sigma_alpha`` per tire, and likewise longitudinally), so below ``VXLOW`` the
@@ -86,9 +91,9 @@ MODEL_KEYS = ("model", "property_file", "progressive_rate", "low_speed_damping")
 #: columns of ``MagicFormulaTires.held``: what the last callback call computed per tire
 HELD = (
     *("v_slip_x", "v_slip_y", "speed", "sigma_kappa", "sigma_alpha"),
-    *("fz", "fx", "fy", "my", "deflection"),
+    *("fz", "fx", "fy", "my", "deflection", "bound_kappa", "bound_alpha"),
 )
-_VSX, _VSY, _SPEED, _SK, _SA, _FZ, _FX, _FY, _MY, _DELTA = range(len(HELD))
+_VSX, _VSY, _SPEED, _SK, _SA, _FZ, _FX, _FY, _MY, _DELTA, _BK, _BA = range(len(HELD))
 #: columns of ``MagicFormulaTires.road``: the road under each tire (module docstring)
 ROAD = ("height", "rate", "slope")
 
@@ -259,6 +264,28 @@ def compile_stiffnesses(c: TireCoefficients):
     return stiffnesses
 
 
+def compile_slip_limits(c: TireCoefficients):
+    """``slip_limits(fz, gamma) -> (D_x/K_xkappa, D_y/|C_Falpha|)``: ``magic_formula.slip_limits``
+    for one tire."""
+    p = namedtuple("Coefficients", c.values)(**c.values)
+
+    @numba.njit
+    def slip_limits(fz, gamma):
+        if fz <= 0.0:
+            return 0.0, 0.0
+        fz0 = p.FNOMIN * p.LFZO
+        dfz = (fz - fz0) / fz0
+        gx, gy = gamma * p.LGAX, gamma * p.LGAY
+        mux = (p.PDX1 + p.PDX2 * dfz) * (1 - p.PDX3 * gx**2) * p.LMUX
+        muy = (p.PDY1 + p.PDY2 * dfz) * (1 - p.PDY3 * gy**2) * p.LMUY
+        kx = abs((p.PKX1 + p.PKX2 * dfz) * math.exp(p.PKX3 * dfz) * p.LKX)
+        ky = p.PKY1 * fz0 * math.sin(2 * math.atan(fz / (p.PKY2 * fz0)))
+        ky = abs(ky * (1 - p.PKY3 * abs(gy)) * p.LKY)
+        return abs(mux) / kx, abs(muy) * fz / ky
+
+    return slip_limits
+
+
 @numba.njit
 def _relax_one(state, v_slip, speed, sigma, dt):
     a = speed * dt / sigma
@@ -269,14 +296,17 @@ def _relax_one(state, v_slip, speed, sigma, dt):
 @numba.njit
 def relax(slips, held, dt):
     """One step ``dt`` of the relaxed slips ``slips`` (tires x (kappa, alpha)) with the inputs
-    ``held`` (``HELD`` columns), ``magic_formula.relax`` per tire; 0 off the ground."""
+    ``held`` (``HELD`` columns), ``magic_formula.relax`` per tire, held within the bounds
+    (``magic_formula.slip_bounds``); 0 off the ground."""
     for i in range(slips.shape[0]):
         if held[i, _FZ] <= 0.0:
             slips[i, 0] = slips[i, 1] = 0.0
             continue
         speed = held[i, _SPEED]
-        slips[i, 0] = _relax_one(slips[i, 0], held[i, _VSX], speed, held[i, _SK], dt)
-        slips[i, 1] = _relax_one(slips[i, 1], held[i, _VSY], speed, held[i, _SA], dt)
+        kappa = _relax_one(slips[i, 0], held[i, _VSX], speed, held[i, _SK], dt)
+        alpha = _relax_one(slips[i, 1], held[i, _VSY], speed, held[i, _SA], dt)
+        slips[i, 0] = min(max(kappa, -held[i, _BK]), held[i, _BK])
+        slips[i, 1] = min(max(alpha, -held[i, _BA]), held[i, _BA])
 
 
 def dof_chains(model: mujoco.MjModel, wheels: list[int]) -> np.ndarray:
@@ -297,8 +327,8 @@ def dof_chains(model: mujoco.MjModel, wheels: list[int]) -> np.ndarray:
 
 
 class MagicFormulaTires:
-    """The four tires' force element on ``data`` (module docstring). ``wheels``, ``spin_dofs``
-    and ``right`` (right-hand tire) per tire; ``radius`` R0 (m), ``rates`` k (N/m) per tire,
+    """The four tires' force element on ``data`` (module docstring). ``wheels`` and ``right``
+    (right-hand tire) per tire; ``radius`` R0 (m), ``rates`` k (N/m) per tire,
     ``progressive_rate`` k2 (N/m^2) and ``damping`` c (N s/m) of the vertical force;
     ``low_speed_damping`` k_Vlow0 (N s/m) of the horizontal forces below ``VXLOW``."""
 
@@ -309,7 +339,6 @@ class MagicFormulaTires:
         c: TireCoefficients,
         *,
         wheels: list[int],
-        spin_dofs: list[int],
         right: list[bool],
         radius: float,
         rates: list[float],
@@ -333,8 +362,8 @@ class MagicFormulaTires:
         self._valid = False  # held is of this run's last forward pass
         mirrored = tuple(bool(r) != (c.side == "right") for r in right)  # the set's other side
         self._callback = _compile_callback(
-            model, data, compile_formula(c), compile_lengths(c), compile_stiffnesses(c), self,
-            wheels=tuple(wheels), spin=tuple(spin_dofs), mirrored=mirrored,
+            model, data, compile_formula(c), compile_lengths(c), compile_stiffnesses(c),
+            compile_slip_limits(c), self, wheels=tuple(wheels), mirrored=mirrored,
         )  # fmt: skip
         passive_callbacks.register(self, data, self._callback.address)
 
@@ -372,7 +401,9 @@ class MagicFormulaTires:
         return deflection, force
 
 
-def _compile_callback(model, data, mf, lengths, stiffnesses, tires, *, wheels, spin, mirrored):
+def _compile_callback(
+    model, data, mf, lengths, stiffnesses, slip_limits, tires, *, wheels, mirrored
+):
     """The cfunc ``passive(m, d)`` on ``data``'s arrays (module docstring; ``passive_callbacks``
     calls it for ``data`` only), with the arrays and parameters of ``tires``."""
 
@@ -386,7 +417,7 @@ def _compile_callback(model, data, mf, lengths, stiffnesses, tires, *, wheels, s
         field(data.cvel),
         field(data.subtree_com),
     )
-    QVEL, CDOF, QFRC = field(data.qvel), field(data.cdof), field(data.qfrc_passive)
+    CDOF, QFRC = field(data.cdof), field(data.qfrc_passive)
     SLIPS, HELD_, ROAD_ = field(tires.slips), field(tires.held), field(tires.road)
     SWITCH = field(tires.horizontal)
     radius = tires.radius
@@ -403,7 +434,7 @@ def _compile_callback(model, data, mf, lengths, stiffnesses, tires, *, wheels, s
     @numba.cfunc("void(voidptr, voidptr)")
     def passive(model_ptr, data_ptr):
         xpos, xmat, cvel, com = view(XPOS), view(XMAT), view(CVEL), view(COM)
-        qvel, cdof, qfrc = view(QVEL), view(CDOF), view(QFRC)
+        cdof, qfrc = view(CDOF), view(QFRC)
         state, out, road, switch = view(SLIPS), view(HELD_), view(ROAD_), view(SWITCH)
         horizontal = switch[0]
         for i in range(n):
@@ -432,7 +463,7 @@ def _compile_callback(model, data, mf, lengths, stiffnesses, tires, *, wheels, s
             vx = vxw * hx + vyw * hy
             vy = vxw * lx + vyw * ly
             sigma_k, sigma_a = lengths(fz, gamma)
-            v_sx = qvel[spin[i]] * rl - vx
+            v_sx = (wx * yx + wy * yy + wz * yz) * rl - vx  # Omega: absolute, about y_w
             kappa, alpha = state[i, 0], state[i, 1]
             if abs(vx) < v_low and fz > 0.0:  # the low-speed damping (module docstring)
                 fade = k_vlow * 0.5 * (1.0 + math.cos(math.pi * abs(vx) / v_low))
@@ -444,6 +475,10 @@ def _compile_callback(model, data, mf, lengths, stiffnesses, tires, *, wheels, s
             out[i, 0], out[i, 1], out[i, 2] = v_sx, vy, abs(vx)
             out[i, 3], out[i, 4], out[i, 5] = sigma_k, sigma_a, fz
             out[i, 6], out[i, 7], out[i, 8], out[i, 9] = fx, fy, my, delta
+            limit_k, limit_a = slip_limits(fz, gamma)
+            v_floor = max(abs(vx), v_low)
+            out[i, 10] = max(limit_k, abs(v_sx) / v_floor)
+            out[i, 11] = max(limit_a, abs(vy) / v_floor)
             # the road's force at c and My about y_W, as a wrench about the root's subtree CoM
             fwx, fwy = fx * hx + fy * lx, fx * hy + fy * ly
             ax, ay, az = cx - com[root, 0], cy - com[root, 1], cz - com[root, 2]
