@@ -129,13 +129,12 @@ def recording_overhead(seconds: float = 20.0) -> dict:
     as often as the run captures, since it is far below the run-to-run spread of the loop
     time."""
     from cosim.recording import write_recording
-    from cosim.run_recording import display_stride, run_data
+    from cosim.run_recording import capture_scene, display_stride, run_data
 
     sim = _build("multibody-fuzzy-iso-c-50kmh", [], seconds)
     plant = sim.plant
     stride = display_stride(sim.scenario)
-    rows = round(seconds / sim.scenario.sim.interval) + 1
-    plant.capture_poses(-(-rows // stride), stride)
+    capture_scene(sim)
     record = run.execute(sim)
     start = time.perf_counter()
     for k in range(-(-record.n // stride)):
@@ -174,6 +173,7 @@ def live_overhead(seconds: float = 10.0) -> dict:
 
     from cosim.live import LiveStream, wait_listening
     from cosim.replay import LOCALHOST, stop_group, viewer_env
+    from cosim.run_recording import capture_scene
 
     with socket.socket() as s:  # a free loopback port
         s.bind((LOCALHOST, 0))
@@ -186,7 +186,7 @@ def live_overhead(seconds: float = 10.0) -> dict:
         stderr=subprocess.DEVNULL,
     )
     sim = _build("multibody-fuzzy-iso-c-50kmh", [], seconds)
-    sim.plant.capture_poses(len(sim.inputs.time))
+    capture_scene(sim)  # as a run with a recording does
     best = dict.fromkeys(("without", "live", "finish", "sending"), math.inf)
     try:
         wait_listening(server, LOCALHOST, port)

@@ -41,7 +41,7 @@ from cosim.errors import InputError
 from cosim.loop import BOUNDS_BLOCK
 from cosim.recording import blueprint, log_rows, log_static
 from cosim.replay import LOCALHOST, has_display, viewer_env
-from cosim.run import recording_follow_body, recording_root, timeseries
+from cosim.run import recording_root, timeseries
 from cosim.run_recording import run_data
 
 SPAWN_PORT = 9876  # rerun's default gRPC port
@@ -203,7 +203,7 @@ class LiveStream:
             sim, root = self.sim, self.root
             data = run_data(sim, self.record, timeseries(sim, self.record))
             if self.batches == 0:  # its 3D view frames the car as the first row has it
-                layout = blueprint({root: data}, sim.scenario.name, recording_follow_body(sim))
+                layout = blueprint({root: data}, sim.scenario.name)
                 self.rec.send_blueprint(layout)
             if data.road is not None:
                 log_static(self.rec, root, data)

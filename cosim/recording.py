@@ -17,10 +17,15 @@ Entity layout, per root (``passive``, ``fuzzy``, ... : several runs overlay in o
   ``/<root>/scene/bodies/<body>/<shape>``;
 - ``/<root>/scene/road``: the road strip (static); ``/<root>/scene/forces/<name>``: force arrows
   at the scene rows (``ARROW_COLORS``).
+- ``/<root>/scene/chase_camera``: with ``RunData.follow`` (a car on the road), a pinhole camera
+  at the scene rows that keeps the car in view (``chase_camera_poses``); the 3D view looks
+  through it (rerun's eye follows an entity only by its own shapes' bounds, which a body's
+  transform does not have).
 
 Everything time-varying goes in with column sends (``send_columns``), never one ``log`` per
 step; ``log_static`` and ``log_rows`` are what a live stream sends too. The file carries a
-default blueprint (``blueprint``): the 3D view, its eye framing the car (``eye_for``), beside
+default blueprint (``blueprint``): the 3D view, its eye framing the car (``eye_for``) or the
+chase camera, beside
 one time-series panel per quantity and unit (``PANELS``), each line a ``SeriesLines``
 visualizer reading its column's field of the struct, each panel overlaying every root.
 """
@@ -134,7 +139,8 @@ class RunData:
     ``controller_columns``: the controller's monitor columns (``signal_group``).
     ``scene_stride``: the 3D scene is at every ``scene_stride``-th row (rows ``0, s, 2 s, ...``,
     the display rate): ``body_poses`` and ``arrows`` hold one row per scene row, at
-    ``scene_time``; the signals are at every row.
+    ``scene_time``; the signals are at every row. ``follow``: a body of ``body_poses`` that the
+    3D view's chase camera (``CHASE_CAMERA``) follows (a car driving a road), or None.
     """
 
     columns: dict[str, np.ndarray]
@@ -144,6 +150,7 @@ class RunData:
     arrows: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     controller_columns: tuple[str, ...] = ()
     scene_stride: int = 1
+    follow: str | None = None
 
     @property
     def time(self) -> np.ndarray:
@@ -319,12 +326,11 @@ def write_recording(
     app_id: str,
     roots: dict[str, RunData],
     blueprint_title: str = "cosim",
-    follow_body: str | None = None,
 ) -> None:
     """Write ``roots`` (root name -> run) to ``path`` (atomically: a temporary file is renamed).
 
-    ``blueprint_title`` names the recording and its 3D view; with ``follow_body`` (e.g.
-    ``chassis``) the 3D view's camera tracks that body of the first root (a car driving a road).
+    ``blueprint_title`` names the recording and its 3D view; the first root's ``follow`` body,
+    if any, is followed by the 3D view's chase camera.
     Root names and column names must be plain entity-path parts (letters, digits, ``_.-``).
     Uses its own ``RecordingStream``, so recordings written in turn in a process do not mix.
     """
@@ -332,7 +338,7 @@ def write_recording(
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     rec = rr.RecordingStream(app_id, send_properties=False)
-    rec.save(tmp, default_blueprint=blueprint(roots, blueprint_title, follow_body))
+    rec.save(tmp, default_blueprint=blueprint(roots, blueprint_title))
     rec.send_recording_name(blueprint_title)
     for root, run in roots.items():
         log_static(rec, root, run)
@@ -360,6 +366,17 @@ def log_static(rec: rr.RecordingStream, root: str, run: RunData) -> None:
             )
     if run.road is not None:
         _log_road(rec, f"{scene}/road", *run.road)
+    if run.follow:
+        rec.log(
+            f"{scene}/{CHASE_CAMERA}",
+            rr.Pinhole(
+                fov_y=np.radians(CHASE_FOV_Y_DEG),
+                aspect_ratio=CHASE_ASPECT,
+                camera_xyz=rr.ViewCoordinates.RDF,
+                image_plane_distance=0.1,
+            ),
+            static=True,
+        )
 
 
 def log_rows(rec: rr.RecordingStream, root: str, run: RunData, start: int, stop: int) -> None:
@@ -406,6 +423,13 @@ def log_rows(rec: rr.RecordingStream, root: str, run: RunData, start: int, stop:
             times,
             rr.Arrows3D.columns(origins=origins[first:last], vectors=vectors[first:last]),
         )
+    if run.follow:
+        position, rotation = chase_camera_poses(run)
+        rec.send_columns(
+            f"{scene}/{CHASE_CAMERA}",
+            times,
+            rr.Transform3D.columns(translation=position[first:last], mat3x3=rotation[first:last]),
+        )
 
 
 def _log_road(rec: rr.RecordingStream, entity: str, x, y, z) -> None:
@@ -450,15 +474,13 @@ def _archetype(shape: Shape):
     return rr.Capsules3D(lengths=[2 * half_length], radii=[radius], translations=[start], **common)
 
 
-def blueprint(
-    roots: dict[str, RunData], title: str = "cosim", follow_body: str | None = None
-) -> rrb.Blueprint:
+def blueprint(roots: dict[str, RunData], title: str = "cosim") -> rrb.Blueprint:
     """The default layout: the 3D view (when any root has 3D content) beside one time-series
     panel per quantity and unit (``signal_panel``), each overlaying every root that has it.
 
     The 3D view's eye looks at the car from the front left, above (``eye_for``: the bounding
-    box of every root's shapes at its first scene row); with ``follow_body`` it tracks that
-    body of the first root (a car driving a road)."""
+    box of every root's shapes at its first scene row); when the first root has a ``follow``
+    body, the view looks through its chase camera (``chase_camera_poses``) instead."""
     panels: dict[str, dict[str, list[str]]] = defaultdict(dict)  # title -> root -> columns
     rank: dict[str, tuple[int, str]] = {}
     for root, run in roots.items():
@@ -484,15 +506,16 @@ def blueprint(
     layout = rrb.Grid(*views, grid_columns=1 if len(views) <= 3 else 2 if len(views) <= 8 else 3)
     in_3d = [r for r, run in roots.items() if run.scene or run.body_poses or run.arrows or run.road]
     if in_3d:
+        first, first_run = next(iter(roots.items()))
         eye = eye_for([roots[r] for r in in_3d])
-        follow = f"/{next(iter(roots))}/scene/bodies/{follow_body}" if follow_body else None
         controls = None
-        if eye or follow:
-            position, target = eye if eye else (None, None)
+        if first_run.follow and eye:
+            controls = rrb.EyeControls3D(tracking_entity=f"/{first}/scene/{CHASE_CAMERA}")
+        elif eye:
+            position, target = eye
             controls = rrb.EyeControls3D(
-                position=position, look_target=target, eye_up=(0.0, 0.0, 1.0),
-                tracking_entity=follow,
-            )  # fmt: skip
+                position=position, look_target=target, eye_up=(0.0, 0.0, 1.0)
+            )
         scene = rrb.Spatial3DView(
             name=title,
             origin="/",
@@ -536,6 +559,29 @@ def eye_for(runs: list[RunData]) -> tuple[np.ndarray, np.ndarray] | None:
     direction = np.asarray(EYE_DIRECTION) / np.linalg.norm(EYE_DIRECTION)
     distance = radius / np.sin(np.radians(EYE_HALF_ANGLE_DEG))
     return centre + distance * direction, centre
+
+
+#: the chase camera's entity below ``/<root>/scene``, its vertical field of view and aspect
+#: ratio (width / height; the 3D view beside the panels is about as wide as tall)
+CHASE_CAMERA = "chase_camera"
+CHASE_FOV_Y_DEG = 50.0
+CHASE_ASPECT = 0.9
+
+
+def chase_camera_poses(run: RunData) -> tuple[np.ndarray, np.ndarray]:
+    """The chase camera of ``run`` at its scene rows: world positions ``(k, 3)`` and rotations
+    ``(k, 3, 3)`` (columns: the camera's right, down and forward axes in the world frame, rerun's
+    RDF). At the first row it is ``eye_for``'s eye; it then moves with the ``follow`` body's
+    horizontal position and keeps its height and direction, so the car's pitch, roll and bounce
+    show against the road while the car stays in view."""
+    eye, target = eye_for([run])
+    body = run.body_poses[run.follow][0]
+    position = eye + (body - body[0]) * np.array([1.0, 1.0, 0.0])
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    rotation = np.column_stack([right, np.cross(forward, right), forward])
+    return position, np.broadcast_to(rotation, (len(position), 3, 3))
 
 
 def scene_bounds(run: RunData, row: int = 0) -> tuple[np.ndarray, np.ndarray] | None:

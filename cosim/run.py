@@ -423,13 +423,11 @@ def write(
 
         start = time.perf_counter()
         recording = run_data(sim, record, cols)
-        follow = recording_follow_body(sim)
         write_recording(
             out_dir / "recording.rrd",
             app_id="cosim",
             blueprint_title=sim.scenario.name,
             roots={recording_root(sim.scenario.name): recording},
-            follow_body=follow,
         )
         result["recording_wall_time_s"] = time.perf_counter() - start
         result["recording_overhead"] = result["recording_wall_time_s"] / max(
@@ -439,11 +437,6 @@ def write(
     outputs.write_metrics(out_dir / "metrics.json", result)
     outputs.finish(out_dir)
     return RunResult(result, out_dir, record, recording)
-
-
-def recording_follow_body(sim: Simulation) -> str | None:
-    """The body the recording's 3D view follows: the chassis of a car driving a road."""
-    return "chassis" if sim.scenario.vehicle.test_mode == "road" else None
 
 
 def recording_root(name: str) -> str:
@@ -471,11 +464,9 @@ def run_scenario(
     sim = build(scenario, source)
     out_dir = outputs.prepare(out_dir or default_run_dir(scenario), force)
     outputs.write_text(out_dir / "scenario.toml", to_toml(scenario))
-    if (rrd or live is not None) and hasattr(sim.plant, "capture_poses"):
-        from cosim.run_recording import display_stride
+    if rrd or live is not None:
+        from cosim.run_recording import capture_scene
 
-        stride = display_stride(scenario)
-        rows = round(scenario.sim.duration / scenario.sim.interval) + 1
-        sim.plant.capture_poses(-(-rows // stride), stride)  # the recording's scene rows
+        capture_scene(sim)
     record = execute(sim, progress, live)
     return write(sim, record, out_dir, wall_start, rrd)

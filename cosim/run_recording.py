@@ -48,6 +48,15 @@ def display_stride(scenario) -> int:
     return max(1, math.floor(period / scenario.sim.interval + 1e-9))
 
 
+def capture_scene(sim) -> None:
+    """Have a MuJoCo plant capture its body poses at the recording's scene rows (every
+    ``display_stride`` exchanges over the scenario's duration); a lumped plant has none."""
+    if hasattr(sim.plant, "capture_poses"):
+        stride = display_stride(sim.scenario)
+        rows = round(sim.scenario.sim.duration / sim.scenario.sim.interval) + 1
+        sim.plant.capture_poses(-(-rows // stride), stride)
+
+
 def body_shapes(model) -> tuple[Shape, ...]:
     """The sprung body's shapes in the ``chassis`` frame of a MuJoCo car, from its geometry in
     the reference configuration (``qpos0``): a ``hull`` box over the ``wheel_*`` bodies (from
@@ -210,4 +219,5 @@ def run_data(sim, record, columns: dict[str, np.ndarray]) -> RunData:
         arrows=_force_arrows(sim, scene, scene_columns, poses),
         controller_columns=tuple(record.monitor_names),
         scene_stride=stride,
+        follow="chassis" if road_mode and "chassis" in poses else None,
     )

@@ -436,7 +436,10 @@ def test_replay_web_stopped_by_a_signal_leaves_no_viewer_and_no_port_behind(tmp_
         assert replay.poll() is None, log.read_text()
         assert not _port_free(9090)
         children = psutil.Process(replay.pid).children(recursive=True)
-        assert len(children) == 2  # the wrapper and the rerun binary
+        # the wrapper and the rerun binary (where a browser is installed, rerun also starts
+        # xdg-open to show the page: a transient child in the same group)
+        viewer = [c for c in children if c.name() == "rerun" or c.name().startswith("python")]
+        assert len(viewer) == 2, children
         replay.send_signal(signum)
         returncode = replay.wait(timeout=30)
         for child in children:

@@ -12,6 +12,9 @@ from rerun.chunk import RrdReader
 from cosim import replay as rp
 from cosim.cli import main
 from cosim.recording import (
+    CHASE_ASPECT,
+    CHASE_CAMERA,
+    CHASE_FOV_Y_DEG,
     read_recording_series,
     read_recording_signals,
     recording_components,
@@ -182,6 +185,36 @@ def test_road_mode_recording_draws_the_road(tmp_path):
     vertices, bodies = _road_mesh_and_bodies(out / "recording.rrd", "multibody-passive-iso-c-50kmh")
     assert _spans(vertices, bodies)
     assert np.ptp(vertices[:, 2]) > 0.0  # the ISO C profile, not a plane
+    assert _chase_camera_sees_the_car(out / "recording.rrd", "multibody-passive-iso-c-50kmh") > 3.0
+
+
+def _chase_camera_sees_the_car(path, root: str) -> float:
+    """Asserts that the 3D view looks through the root's chase camera and that at every scene
+    row every body origin is inside the camera's field of view (``CHASE_FOV_Y_DEG`` high,
+    ``CHASE_ASPECT`` times as wide, a 10 % margin), in front of it; returns how far the car
+    travelled (m), so that a camera standing still could not pass."""
+    camera = f"/{root}/scene/{CHASE_CAMERA}"
+    reader = RrdReader(path)
+    tracked = [
+        chunk.to_record_batch().column("EyeControls3D:tracking_entity").to_pylist()[0][0]
+        for chunk in reader.stream(store=reader.blueprints()[0])
+        if "EyeControls3D:tracking_entity" in chunk.to_record_batch().schema.names
+    ]
+    assert tracked == [camera]
+    positions = read_recording_series(path, "Transform3D:translation")
+    t_cam, eye = positions.pop(camera)
+    _, turn = read_recording_series(path, "Transform3D:mat3x3")[camera]
+    turn = turn.reshape(-1, 3, 3).transpose(0, 2, 1)  # rerun keeps 3x3 matrices column-major
+    bodies = {e: p for e, (t, p) in positions.items() if e.startswith(f"/{root}/scene/bodies/")}
+    assert all(len(p) == len(t_cam) for p in bodies.values())
+    tan_y = np.tan(np.radians(CHASE_FOV_Y_DEG) / 2) * 0.9
+    for points in bodies.values():
+        local = np.einsum("kji,kj->ki", turn, points - eye)  # camera frame: right, down, forward
+        assert np.all(local[:, 2] > 0.0)
+        assert np.all(np.abs(local[:, 1] / local[:, 2]) < tan_y)
+        assert np.all(np.abs(local[:, 0] / local[:, 2]) < tan_y * CHASE_ASPECT)
+    chassis = bodies[f"/{root}/scene/bodies/chassis"]
+    return float(np.linalg.norm(chassis[-1] - chassis[0]))
 
 
 def _road_mesh_and_bodies(path, root: str) -> tuple[np.ndarray, np.ndarray]:
@@ -215,6 +248,7 @@ def test_the_road_under_a_circle_run_spans_the_car(tmp_path):
     assert bodies[:, 1].max() > 5.0  # well off the strip y = +-track/2 along world x
     assert _spans(vertices, bodies)
     assert not vertices[:, 2].any()
+    assert _chase_camera_sees_the_car(out / "recording.rrd", "multibody-road-circle-40m") > 20.0
 
 
 def test_the_plant_captures_the_scene_rows_only():

@@ -198,7 +198,9 @@ def _xml(
     <body name="chassis" pos="0 0 {p["cg_height"]:.9g}">
       {joint}
       {inertial(chassis_com, chassis_mass, inertia)}
-      <geom type="box" size="2.2 0.8 0.25" pos="0 0 0.25" rgba=".3 .4 .6 .3"/>
+      <!-- a nominal body shape for MuJoCo's viewer (geom group 3); recordings draw the sprung
+           body over the wheels instead -->
+      <geom type="box" size="2.2 0.8 0.25" pos="0 0 0.25" rgba=".3 .4 .6 .3" group="3"/>
       <site name="cg" size="0.03"/>
       <site name="seat" pos="{vec(seat)}" size="0.03"/>{"".join(k.body for k in corners)}{rack_body}
     </body>{"".join(pads)}
