@@ -127,10 +127,14 @@ def recording_overhead(seconds: float = 20.0) -> dict:
     the file's size per simulated second (MB/s, static part included). The capture (two array
     copies at each scene row, every ``display_stride`` exchanges) is timed on its own, repeated
     as often as the run captures, since it is far below the run-to-run spread of the loop
-    time."""
+    time. rerun's first series style imports pandas, a cost of the process (seconds), not of
+    the recording: it is paid before the timing."""
+    import rerun as rr
+
     from cosim.recording import write_recording
     from cosim.run_recording import capture_scene, display_stride, run_data
 
+    rr.SeriesLines(names="warm-up")
     sim = _build("multibody-fuzzy-iso-c-50kmh", [], seconds)
     plant = sim.plant
     stride = display_stride(sim.scenario)
