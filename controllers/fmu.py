@@ -76,8 +76,25 @@ def _log(instance_name: bytes, status: int, category: bytes, message: bytes) -> 
     LOGGER.log(level, "%s [%s]: %s", instance_name.decode(), category.decode(), message.decode())
 
 
-class _Fmi2:
+class _Instance:
+    """What both FMI versions' instances share: the value references and value arrays of one
+    exchange, allocated once (``bind``), in the version's C types ``VR`` and ``REAL``."""
+
+    VR: Any
+    REAL: Any
+
+    def bind(self, inputs: list[int], outputs: list[int]) -> None:
+        self.n_in, self.n_out = len(inputs), len(outputs)
+        self.vr_in = (self.VR * self.n_in)(*inputs)
+        self.vr_out = (self.VR * self.n_out)(*outputs)
+        self.u = (self.REAL * self.n_in)()
+        self.y = (self.REAL * self.n_out)()
+
+
+class _Fmi2(_Instance):
     """One FMI 2.0 co-simulation instance: set inputs, ``doStep``, get outputs."""
+
+    VR, REAL = fmi2ValueReference, fmi2Real
 
     def __init__(self, md, unzip_dir: str, name: str):
         self.slave = FMU2Slave(
@@ -96,13 +113,6 @@ class _Fmi2:
 
         addLoggerProxy(ctypes.byref(callbacks))
         self.callbacks = callbacks
-
-    def bind(self, inputs: list[int], outputs: list[int]) -> None:
-        self.n_in, self.n_out = len(inputs), len(outputs)
-        self.vr_in = (fmi2ValueReference * self.n_in)(*inputs)
-        self.vr_out = (fmi2ValueReference * self.n_out)(*outputs)
-        self.u = (fmi2Real * self.n_in)()
-        self.y = (fmi2Real * self.n_out)()
 
     def start(self, parameters: list[tuple[Any, Any]]) -> None:
         """Instantiate, set the parameters' start values, initialise at t = 0."""
@@ -130,8 +140,10 @@ class _Fmi2:
         self.slave.fmi2FreeInstance(self.component)
 
 
-class _Fmi3:
+class _Fmi3(_Instance):
     """One FMI 3.0 co-simulation instance: set inputs, ``doStep``, get outputs."""
+
+    VR, REAL = fmi3ValueReference, fmi3Float64
 
     def __init__(self, md, unzip_dir: str, name: str):
         self.slave = FMU3Slave(
@@ -143,13 +155,6 @@ class _Fmi3:
         self.flags = [fmi3Boolean() for _ in range(3)]  # event, terminate, early return
         self.last_time = fmi3Float64()
         self.flag_refs = [*map(ctypes.byref, self.flags), ctypes.byref(self.last_time)]
-
-    def bind(self, inputs: list[int], outputs: list[int]) -> None:
-        self.n_in, self.n_out = len(inputs), len(outputs)
-        self.vr_in = (fmi3ValueReference * self.n_in)(*inputs)
-        self.vr_out = (fmi3ValueReference * self.n_out)(*outputs)
-        self.u = (fmi3Float64 * self.n_in)()
-        self.y = (fmi3Float64 * self.n_out)()
 
     def start(self, parameters: list[tuple[Any, Any]]) -> None:
         """Instantiate, set the parameters' start values, initialise at t = 0."""
