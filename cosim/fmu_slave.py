@@ -28,7 +28,7 @@ import numpy as np
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
-from cosim import scenario
+from cosim import scenario, signals
 from cosim.errors import SimulationDiverged
 from cosim.loop import out_of_bounds, physical_bounds
 from cosim.run import build_car
@@ -44,22 +44,6 @@ STEP_TOLERANCE = 1e-6
 PARAMETER_TOLERANCE = 1e-12
 KMH_PER_MS = 3.6
 
-#: unit of each signal base name (a corner signal is ``<base>_<corner>``), FMI unit names
-SIGNAL_UNITS = {
-    **dict.fromkeys(
-        ("heave", "road", "seat", "seat_travel", "susp_travel", "wheel", "x", "y"), "m"
-    ),
-    **dict.fromkeys(
-        ("heave_vel", "body_vel", "seat_susp_vel", "seat_vel", "strut_vel", "susp_vel"), "m/s"
-    ),
-    "wheel_vel": "m/s",
-    **dict.fromkeys(("heave_acc", "seat_acc"), "m/s2"),
-    **dict.fromkeys(("pitch", "roll", "steer_angle", "yaw"), "rad"),
-    **dict.fromkeys(("pitch_rate", "roll_rate"), "rad/s"),
-    **dict.fromkeys(("pitch_acc", "roll_acc"), "rad/s2"),
-    **dict.fromkeys(("act_force", "act_demand", "tire_load"), "N"),
-    "valve": "V",
-}
 #: each unit's exponents of the SI base units (FMI ``BaseUnit``), and its display units
 #: (name -> factor: display value = factor * value)
 UNIT_DEFINITIONS = {
@@ -73,17 +57,14 @@ UNIT_DEFINITIONS = {
     "V": ({"kg": 1, "m": 2, "s": -3, "A": -1}, {}),
     "s": ({"s": 1}, {}),
 }
-_CORNERS = ("f", "r", "fl", "fr", "rl", "rr", "seat")
 
 
 def signal_unit(name: str) -> str:
-    """The unit of the plant signal ``name`` (``SIGNAL_UNITS``); KeyError if none is known."""
-    if name in SIGNAL_UNITS:
-        return SIGNAL_UNITS[name]
-    head, _, tail = name.rpartition("_")
-    if tail in _CORNERS and head in SIGNAL_UNITS:
-        return SIGNAL_UNITS[head]
-    raise KeyError(f"no unit known for the plant signal {name!r}")
+    """The unit of the plant signal ``name`` (``cosim.signals``); KeyError if none is known."""
+    unit = signals.signal_unit(name)
+    if unit is None:
+        raise KeyError(f"no unit known for the plant signal {name!r}")
+    return unit
 
 
 class _UnitReal(Real):

@@ -48,6 +48,7 @@ from rerun.blueprint.encodings import ComponentSourceKind, VisualizerComponentMa
 from rerun.chunk import RrdReader
 
 from controllers.base import corner_signal
+from cosim.signals import signal_unit
 
 TIMELINE = "sim_time"
 SCALARS = "Scalars:scalars"
@@ -59,36 +60,47 @@ PALETTE = (
     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
 )  # fmt: skip
 
-#: the time-series panels, one per quantity and unit, in layout order: (column prefix, quantity,
-#: unit); a column is in the first row whose prefix it equals or extends by ``_...`` (so
-#: ``heave_acc`` before ``heave``). Actuator demand and force share one panel per corner
-#: (``act_demand_fl`` beside ``act_force_fl``); the controllers' monitors are at the end.
+#: the time-series panels in layout order: (column prefix, quantity); a column is in the first
+#: row whose prefix it equals or extends by ``_...`` (so ``heave_acc`` before ``heave``), and its
+#: panel is the quantity in the column's unit (``cosim.signals``), one panel per quantity and
+#: unit. Actuator demand and force share one panel per corner (``act_demand_fl`` beside
+#: ``act_force_fl``); the controllers' monitors are at the end.
 PANELS = (
-    ("heave_acc", "body accelerations", "m/s^2"),
-    ("seat_acc", "body accelerations", "m/s^2"),
-    ("pitch_acc", "body angular accelerations", "rad/s^2"),
-    ("roll_acc", "body angular accelerations", "rad/s^2"),
-    ("heave_vel", "body velocities", "m/s"),
-    ("pitch_rate", "body rates", "rad/s"),
-    ("roll_rate", "body rates", "rad/s"),
-    ("heave", "body displacements", "m"),
-    ("seat", "body displacements", "m"),
-    ("pitch", "body angles", "rad"),
-    ("roll", "body angles", "rad"),
-    ("susp_travel", "suspension travel", "m"),
-    ("susp_vel", "suspension velocities", "m/s"),
-    ("wheel", "wheel displacements", "m"),
-    ("tire_load", "tire loads", "N"),
-    ("road", "road", "m"),
-    ("act_demand", "actuator demand vs force", "N"),
-    ("act_force", "actuator demand vs force", "N"),
-    ("valve", "valve voltages", "V"),
-    ("fuzzy_heave_force", "controller forces", "N"),
-    ("fuzzy_pitch_moment", "controller moments", "N m"),
-    ("lqr_schedule", "controller schedule", "1"),
-    ("smc_s_pitch", "sliding surfaces, angular", "rad/s"),
-    ("smc_s_roll", "sliding surfaces, angular", "rad/s"),
-    ("smc_s", "sliding surfaces", "m/s"),
+    ("heave_acc", "body accelerations"),
+    ("seat_acc", "body accelerations"),
+    ("pitch_acc", "body angular accelerations"),
+    ("roll_acc", "body angular accelerations"),
+    ("heave_vel", "body velocities"),
+    ("seat_vel", "body velocities"),
+    ("body_vel", "body velocities"),
+    ("pitch_rate", "body rates"),
+    ("roll_rate", "body rates"),
+    ("heave", "body displacements"),
+    ("seat_travel", "suspension travel"),
+    ("seat_susp_vel", "suspension velocities"),
+    ("seat", "body displacements"),
+    ("pitch", "body angles"),
+    ("roll", "body angles"),
+    ("susp_travel", "suspension travel"),
+    ("susp_vel", "suspension velocities"),
+    ("strut_vel", "suspension velocities"),
+    ("wheel_vel", "wheel velocities"),
+    ("wheel", "wheel displacements"),
+    ("tire_load", "tire loads"),
+    ("road", "road"),
+    ("act_demand", "actuator demand vs force"),
+    ("act_force", "actuator demand vs force"),
+    ("valve", "valve voltages"),
+    ("x", "position on the road"),
+    ("y", "position on the road"),
+    ("yaw", "heading"),
+    ("steer_angle", "steering-wheel angle"),
+    ("fuzzy_heave_force", "controller forces"),
+    ("fuzzy_pitch_moment", "controller moments"),
+    ("lqr_schedule", "controller schedule"),
+    ("smc_s_pitch", "sliding surfaces, angular"),
+    ("smc_s_roll", "sliding surfaces, angular"),
+    ("smc_s", "sliding surfaces"),
 )
 _PER_CORNER = ("act_demand", "act_force")  # one panel per corner: the suffix names it
 #: force arrows' colours by name prefix (``RunData.arrows``): tire loads green, actuators orange
@@ -304,11 +316,12 @@ def signal_panel(column: str, controller_columns: tuple[str, ...] = ()) -> tuple
 
 def _panel(column: str, controller_columns: tuple[str, ...]) -> tuple[int, str, str]:
     """``(rank, title, unit)``: the rank orders the panels (``PANELS`` row, unknown ones last)."""
-    for rank, (prefix, quantity, unit) in enumerate(PANELS):
+    for rank, (prefix, quantity) in enumerate(PANELS):
         if column == prefix or column.startswith(prefix + "_"):
             corner = column.removeprefix(prefix).lstrip("_") if prefix in _PER_CORNER else ""
             title = f"{quantity} {corner}" if corner else quantity
-            return rank, f"{title} ({unit})", unit
+            unit = signal_unit(column) or ""
+            return rank, f"{title} ({unit})" if unit else title, unit
     if column in controller_columns:
         return len(PANELS), "controller internals", ""
     return len(PANELS) + 1, "other", ""

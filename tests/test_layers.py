@@ -109,7 +109,7 @@ def test_cosim_modules_import_each_other_without_cycles():
 
 #: the layers of ``cosim``, bottom first: a module imports from its own layer or those below
 LAYERS = {
-    "base": ("cosim.errors", "cosim.paths"),
+    "base": ("cosim.errors", "cosim.paths", "cosim.signals"),
     "data": (
         "cosim.params", "cosim.scenario", "cosim.roads", "cosim.measured_roads",
         "cosim.road_builder", "cosim.comfort", "cosim.outputs", "cosim.recording",

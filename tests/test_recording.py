@@ -199,7 +199,7 @@ def _panels(path) -> dict[str, dict[str, list[str]]]:
 
 
 #: the units of the fixture's columns, by hand
-UNITS = {"heave_acc": "m/s^2", "susp_travel_fl": "m", "tire_load_fl": "N", "act_force_fl": "N"}
+UNITS = {"heave_acc": "m/s2", "susp_travel_fl": "m", "tire_load_fl": "N", "act_force_fl": "N"}
 UNITS |= {"act_demand_fl": "N", "valve_fl": "V"}
 
 
@@ -322,9 +322,9 @@ def test_lumped_poses_rotate_pitch_then_roll_like_mujoco():
 
 def test_signal_panels_one_quantity_and_unit_each():
     panels = {
-        "heave_acc": ("body accelerations (m/s^2)", "m/s^2"),
-        "seat_acc": ("body accelerations (m/s^2)", "m/s^2"),
-        "pitch_acc": ("body angular accelerations (rad/s^2)", "rad/s^2"),
+        "heave_acc": ("body accelerations (m/s2)", "m/s2"),
+        "seat_acc": ("body accelerations (m/s2)", "m/s2"),
+        "pitch_acc": ("body angular accelerations (rad/s2)", "rad/s2"),
         "heave": ("body displacements (m)", "m"),
         "pitch": ("body angles (rad)", "rad"),
         "pitch_rate": ("body rates (rad/s)", "rad/s"),
@@ -337,9 +337,14 @@ def test_signal_panels_one_quantity_and_unit_each():
         "act_force_rr": ("actuator demand vs force rr (N)", "N"),
         "act_force": ("actuator demand vs force (N)", "N"),
         "valve_rr": ("valve voltages (V)", "V"),
-        "fuzzy_pitch_moment": ("controller moments (N m)", "N m"),
+        "fuzzy_pitch_moment": ("controller moments (N.m)", "N.m"),
         "smc_s_roll": ("sliding surfaces, angular (rad/s)", "rad/s"),
         "smc_s_wheel_fl": ("sliding surfaces (m/s)", "m/s"),
+        "smc_s_heave": ("sliding surfaces (m/s)", "m/s"),
+        "wheel_vel_fl": ("wheel velocities (m/s)", "m/s"),
+        "seat_vel": ("body velocities (m/s)", "m/s"),
+        "strut_vel_rl": ("suspension velocities (m/s)", "m/s"),
+        "steer_angle": ("steering-wheel angle (rad)", "rad"),
         "closure_fl": ("other", ""),
     }
     assert {name: rec.signal_panel(name) for name in panels} == panels
