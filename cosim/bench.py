@@ -38,7 +38,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from cosim import run, scenario
+from cosim import display_rate, run, scenario
 from cosim.batch import bench_batch
 
 REPEATS = 3
@@ -132,13 +132,13 @@ def recording_overhead(seconds: float = 20.0) -> dict:
     import rerun as rr
 
     from cosim.recording import write_recording
-    from cosim.run_recording import capture_scene, display_stride, run_data
+    from cosim.run_recording import run_data
 
     rr.SeriesLines(names="warm-up")
     sim = _build("multibody-fuzzy-iso-c-50kmh", [], seconds)
     plant = sim.plant
-    stride = display_stride(sim.scenario)
-    capture_scene(sim)
+    stride = display_rate.display_stride(sim.scenario)
+    display_rate.capture_scene(sim)
     record = run.execute(sim)
     start = time.perf_counter()
     for k in range(-(-record.n // stride)):
@@ -177,7 +177,6 @@ def live_overhead(seconds: float = 10.0) -> dict:
 
     from cosim.live import LiveStream, wait_listening
     from cosim.replay import LOCALHOST, stop_group, viewer_env
-    from cosim.run_recording import capture_scene
 
     with socket.socket() as s:  # a free loopback port
         s.bind((LOCALHOST, 0))
@@ -190,7 +189,7 @@ def live_overhead(seconds: float = 10.0) -> dict:
         stderr=subprocess.DEVNULL,
     )
     sim = _build("multibody-fuzzy-iso-c-50kmh", [], seconds)
-    capture_scene(sim)  # as a run with a recording does
+    display_rate.capture_scene(sim)  # as a run with a recording does
     best = dict.fromkeys(("without", "live", "finish", "sending"), math.inf)
     try:
         wait_listening(server, LOCALHOST, port)

@@ -17,6 +17,7 @@ import numpy as np
 from controllers.base import ControllerContext, corner_signal
 from cosim import controller_registry, outputs, roads, twin
 from cosim.actuators import actuator_from_config
+from cosim.display_rate import capture_scene
 from cosim.errors import InputError
 from cosim.loop import Master, Record, drive
 from cosim.metrics import ride_metrics
@@ -465,8 +466,6 @@ def run_scenario(
     out_dir = outputs.prepare(out_dir or default_run_dir(scenario), force)
     outputs.write_text(out_dir / "scenario.toml", to_toml(scenario))
     if rrd or live is not None:
-        from cosim.run_recording import capture_scene
-
-        capture_scene(sim)
+        capture_scene(sim)  # imports no rerun: a Ctrl-C before the loop finds its handler
     record = execute(sim, progress, live)
     return write(sim, record, out_dir, wall_start, rrd)

@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from controllers.base import corner_signal
+from cosim.display_rate import display_stride
 from cosim.recording import (
     CG_MARKER,
     Body,
@@ -39,22 +40,6 @@ ROAD_LINE_SPACING_M = 1.0  # m, the largest gap between the road's lines across 
 ROAD_MARGIN_M = 2.0  # m of road beyond the wheels
 _HULL_RGBA = (0.3, 0.45, 0.75, 0.35)
 _TIRE_GEOMS = (int(mujoco.mjtGeom.mjGEOM_ELLIPSOID), int(mujoco.mjtGeom.mjGEOM_CYLINDER))
-
-
-def display_stride(scenario) -> int:
-    """Exchanges per scene row: the largest n with n exchange intervals at most one period of
-    ``[output] display_rate_hz``, at least 1."""
-    period = 1.0 / scenario.output.display_rate_hz
-    return max(1, math.floor(period / scenario.sim.interval + 1e-9))
-
-
-def capture_scene(sim) -> None:
-    """Have a MuJoCo plant capture its body poses at the recording's scene rows (every
-    ``display_stride`` exchanges over the scenario's duration); a lumped plant has none."""
-    if hasattr(sim.plant, "capture_poses"):
-        stride = display_stride(sim.scenario)
-        rows = round(sim.scenario.sim.duration / sim.scenario.sim.interval) + 1
-        sim.plant.capture_poses(-(-rows // stride), stride)
 
 
 def body_shapes(model) -> tuple[Shape, ...]:

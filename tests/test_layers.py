@@ -125,7 +125,8 @@ LAYERS = {
         "cosim.analysis.linearize", "cosim.analysis.lqr_design", "cosim.controller_registry",
     ),
     "runs": (
-        "cosim.run", "cosim.run_recording", "cosim.force_loop", "cosim.batch", "cosim.fmu_slave",
+        "cosim.run", "cosim.run_recording", "cosim.display_rate", "cosim.force_loop",
+        "cosim.batch", "cosim.fmu_slave",
     ),
     "analysis and sweeps": (
         "cosim.analysis", "cosim.compare", "cosim.kinematics", "cosim.compliance", "cosim.sweep",

@@ -272,7 +272,7 @@ def test_the_plant_captures_the_scene_rows_only():
 
 def test_display_stride_keeps_the_scene_at_or_above_the_display_rate():
     from cosim import scenario
-    from cosim.run_recording import display_stride
+    from cosim.display_rate import display_stride
 
     for rate, interval, stride in ((60.0, 1e-3, 16), (100.0, 1e-3, 10), (60.0, 5e-4, 33)):
         sc, _ = scenario.load(
