@@ -266,8 +266,9 @@ def compile_stiffnesses(c: TireCoefficients):
 
 def compile_slip_limits(c: TireCoefficients):
     """``slip_limits(fz, gamma) -> (D_x/K_xkappa, D_y/|C_Falpha|)``: ``magic_formula.slip_limits``
-    for one tire."""
+    for one tire, the stiffnesses ``compile_stiffnesses``'."""
     p = namedtuple("Coefficients", c.values)(**c.values)
+    stiffnesses = compile_stiffnesses(c)
 
     @numba.njit
     def slip_limits(fz, gamma):
@@ -275,13 +276,10 @@ def compile_slip_limits(c: TireCoefficients):
             return 0.0, 0.0
         fz0 = p.FNOMIN * p.LFZO
         dfz = (fz - fz0) / fz0
-        gx, gy = gamma * p.LGAX, gamma * p.LGAY
-        mux = (p.PDX1 + p.PDX2 * dfz) * (1 - p.PDX3 * gx**2) * p.LMUX
-        muy = (p.PDY1 + p.PDY2 * dfz) * (1 - p.PDY3 * gy**2) * p.LMUY
-        kx = abs((p.PKX1 + p.PKX2 * dfz) * math.exp(p.PKX3 * dfz) * p.LKX)
-        ky = p.PKY1 * fz0 * math.sin(2 * math.atan(fz / (p.PKY2 * fz0)))
-        ky = abs(ky * (1 - p.PKY3 * abs(gy)) * p.LKY)
-        return abs(mux) / kx, abs(muy) * fz / ky
+        mux = (p.PDX1 + p.PDX2 * dfz) * (1 - p.PDX3 * (gamma * p.LGAX) ** 2) * p.LMUX
+        muy = (p.PDY1 + p.PDY2 * dfz) * (1 - p.PDY3 * (gamma * p.LGAY) ** 2) * p.LMUY
+        k_kappa, c_alpha = stiffnesses(fz, gamma)
+        return abs(mux) * fz / k_kappa, abs(muy) * fz / c_alpha
 
     return slip_limits
 
