@@ -1,7 +1,8 @@
 """Benchmarks, each reported as a ratio measured in one run on this machine.
 
 - co-simulation vs bare ``mj_step``: the master loop with its controller and actuators against a
-  plain ``mj_step`` loop over the same compiled model and data (per physics step);
+  plain ``mj_step`` loop over the same compiled model and data (per physics step); the flagship
+  also with the master's plain Python exchange instead of the compiled one;
 - road driving vs the four-post rig (multibody car, per physics step): the rig's car with its
   contact tires on the road, and the road car of ``multibody_road`` (Magic Formula tires, the
   steering rack held at centre), each against the rig;
@@ -40,16 +41,19 @@ import numpy as np
 
 from cosim import display_rate, run, scenario
 from cosim.batch import bench_batch
+from cosim.loop import drive
 
 REPEATS = 3
 COSIM_REPEATS = 5  # the per-step ratios: short runs, so more of them
 
-#: (label, built-in scenario, overrides) of the co-simulation cases
+#: (label, built-in scenario, overrides, plain) of the co-simulation cases; ``plain``: the
+#: master's Python exchange throughout, not the compiled one (``cosim.compiled_exchange``)
 COSIM_CASES = (
-    ("lumped half car, passive", "half-passive-iso-c-50kmh", ["sim.engine=mujoco"]),
-    ("multibody, passive", "multibody-passive-iso-c-50kmh", []),
-    ("multibody, fuzzy + PID + hydraulic", "multibody-fuzzy-iso-c-50kmh", []),
-    ("multibody, LQR", "multibody-passive-iso-c-50kmh", ["controller.type=lqr"]),
+    ("lumped half car, passive", "half-passive-iso-c-50kmh", ["sim.engine=mujoco"], False),
+    ("multibody, passive", "multibody-passive-iso-c-50kmh", [], False),
+    ("multibody, fuzzy + PID + hydraulic", "multibody-fuzzy-iso-c-50kmh", [], False),
+    ("multibody, fuzzy + PID + hydraulic, plain exchange", "multibody-fuzzy-iso-c-50kmh", [], True),
+    ("multibody, LQR", "multibody-passive-iso-c-50kmh", ["controller.type=lqr"], False),
 )
 
 
@@ -68,25 +72,29 @@ def _bare_step_us(sim: run.Simulation, n_steps: int) -> float:
     return (time.perf_counter() - start) / n_steps * 1e6
 
 
-def _cosim_step_us(sim: run.Simulation) -> float:
-    record = run.execute(sim)
+def _cosim_step_us(sim: run.Simulation, plain: bool = False) -> float:
+    """Per physics step, a run of ``sim``: as ``cosim run`` runs it (the compiled exchanges
+    where its parts have them, ``cosim.compiled_exchange``), or with ``plain`` the master's
+    Python exchange throughout."""
+    record = drive(run.master(sim)) if plain else run.execute(sim)
     return record.loop_wall_time_s / (len(sim.inputs.time) - 1) * 1e6
 
 
 def cosim_vs_bare(seconds: float) -> list[dict]:
     rows = []
-    for label, name, overrides in COSIM_CASES:
+    for label, name, overrides, plain in COSIM_CASES:
         sim = _build(name, overrides, seconds)
         n_steps = len(sim.inputs.time) - 1
         bare = cosim = math.inf
         for _ in range(COSIM_REPEATS):
             bare = min(bare, _bare_step_us(sim, n_steps))
-            cosim = min(cosim, _cosim_step_us(sim))
+            cosim = min(cosim, _cosim_step_us(sim, plain))
         rows.append(
             {
                 "case": label,
                 "scenario": name,
                 "overrides": overrides,
+                "plain_exchange": plain,
                 "timestep_s": sim.plant.dt,
                 "exchange_interval_s": sim.scenario.sim.interval,
                 "bare_mj_step_us": bare,

@@ -254,22 +254,29 @@ class Master:
             self._check_bounds(k)
 
 
-def drive(master: Master, progress=None) -> Record:
-    """Run ``master`` from reset to its last exchange, a divergence or an interrupt."""
+def drive(master: Master, progress=None, compiled=None) -> Record:
+    """Run ``master`` from reset to its last exchange, a divergence or an interrupt.
+
+    ``compiled`` (``cosim.compiled_exchange.for_master(master)``, for the parts that have a
+    compiled form) runs every exchange but the last; ``Master.exchange`` runs the rest, and is
+    the reference the compiled exchanges are held to."""
     rec, n_exchanges = master.record, master.n_exchanges
     master.reset()
     start = time.perf_counter()
-    k = 0
     try:
         with interruptible(), paused_gc():
-            for k in range(n_exchanges + 1):
+            first = 0
+            if compiled is not None:
+                compiled.drive(progress)
+                first = n_exchanges
+            for k in range(first, n_exchanges + 1):
                 master.exchange(k)
                 if progress is not None and k % 256 == 0:
                     progress(k / n_exchanges)
     except SimulationDiverged as exc:
         rec.diverged(exc, master.interval)
     except Interrupted as exc:
-        rec.status, rec.cause, rec.stop_time = "interrupted", str(exc), k * master.interval
+        rec.status, rec.cause, rec.stop_time = "interrupted", str(exc), master.k * master.interval
         rec.extra["signal"] = exc.signum
     rec.loop_wall_time_s = time.perf_counter() - start
     return rec

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.base import ControllerContext, corner_signal
-from cosim import controller_registry, outputs, roads, twin
+from cosim import compiled_exchange, controller_registry, outputs, roads, twin
 from cosim.actuators import actuator_from_config
 from cosim.display_rate import capture_scene
 from cosim.errors import InputError
@@ -348,11 +348,12 @@ def execute(sim: Simulation, progress=None, live=None) -> Record:
     """Run the master loop of ``sim``; ``live`` (a ``cosim.live.LiveStream``) streams the
     record to a viewer as it fills."""
     m = master(sim)
+    compiled = compiled_exchange.for_master(m)
     if live is None:
-        return drive(m, progress)
+        return drive(m, progress, compiled)
     live.begin(sim, m.record)
     try:
-        return drive(m, live.progress(progress))
+        return drive(m, live.progress(progress), compiled)
     finally:
         live.finish()
 

@@ -125,7 +125,8 @@ LAYERS = {
         "cosim.analysis.linearize", "cosim.analysis.lqr_design", "cosim.controller_registry",
     ),
     "runs": (
-        "cosim.run", "cosim.run_recording", "cosim.display_rate", "cosim.force_loop",
+        "cosim.run", "cosim.compiled_exchange", "cosim.run_recording", "cosim.display_rate",
+        "cosim.force_loop",
         "cosim.batch", "cosim.fmu_slave",
     ),
     "analysis and sweeps": (

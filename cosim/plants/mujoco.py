@@ -252,6 +252,10 @@ class MujocoPlant:
     def _end_interval(self) -> None:
         """The divergence checks after an interval (module docstring)."""
         self._check_warnings()
+        self._sample_if_due()
+
+    def _sample_if_due(self) -> None:
+        """Sample the constraint residuals if a sample is due at ``step_index``."""
         if self.step_index >= self._next_sample or self.step_index >= self._n_steps - 1:
             self._next_sample = self.step_index + self._sample_steps
             self._sample_constraints(False)

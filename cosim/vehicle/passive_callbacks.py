@@ -50,9 +50,10 @@ def _pointer_to(element):
     return pointer
 
 
-#: ``double_pointer(address)``: a ``double*``; ``int64_pointer(address)``: an ``int64_t*``
+#: ``double_pointer(address)``: a ``double*``; ``int64_pointer``, ``int32_pointer`` likewise
 double_pointer = _pointer_to(types.float64)
 int64_pointer = _pointer_to(types.int64)
+int32_pointer = _pointer_to(types.int32)
 
 
 @intrinsic
@@ -69,8 +70,10 @@ def address_of(typingctx, pointer):
 
 
 @intrinsic
-def call_passive(typingctx, address, model, data):
-    """Call the C function ``void f(const mjModel*, mjData*)`` at the integer ``address``."""
+def call_model_data(typingctx, address, model, data):
+    """Call the C function ``void f(const mjModel*, mjData*)`` at the integer ``address`` (a
+    registered element, or MuJoCo's ``mj_step``); ``model`` and ``data`` are pointers or
+    integer addresses."""
     if not isinstance(address, types.Integer):
         return None
     signature = types.void(address, model, data)
@@ -80,7 +83,11 @@ def call_passive(typingctx, address, model, data):
         function = builder.inttoptr(
             args[0], cgutils.ir.FunctionType(cgutils.ir.VoidType(), [pointer, pointer]).as_pointer()
         )
-        builder.call(function, [args[1], args[2]])
+        operands = [
+            builder.inttoptr(value, pointer) if isinstance(kind, types.Integer) else value
+            for value, kind in zip(args[1:], sig.args[1:], strict=True)
+        ]
+        builder.call(function, operands)
         return context.get_dummy_value()
 
     return signature, codegen
@@ -99,7 +106,7 @@ def dispatch(model_ptr, data_ptr):
     key = address_of(data_ptr)
     for i in range(CAPACITY):
         if table[i, 0] == key:
-            call_passive(table[i, 1], model_ptr, data_ptr)
+            call_model_data(table[i, 1], model_ptr, data_ptr)
 
 
 def register(owner, data: mujoco.MjData, callback_address: int) -> None:

@@ -1,0 +1,557 @@
+"""The master loop's fast path for the flagship's parts: whole exchanges in one compiled call.
+
+``Master.exchange`` (``cosim.loop``) is the reference. It makes a few dozen Python calls between
+each two ``mj_step``: the measurement map, the fuzzy and PID controllers, the command hold, the
+pads and the actuator bank of every physics step. However little each does, the Python code and
+MuJoCo's evict each other from the caches, and the loop runs at about two thirds of the bare
+``mj_step`` rate. Where every part of an exchange has a compiled form, ``CompiledExchanges``
+runs the exchanges in one numba function that calls MuJoCo's C ``mj_step`` itself. Between
+blocks of exchanges, Python runs what the reference runs there: the master's bounds check
+(``Master._check_bounds``), the plant's loop-closure samples and warning check
+(``MujocoPlant._end_interval``), the progress callback, and the last exchange (``exchange``).
+
+Parts with a compiled form (``for_master`` returns None for any other combination):
+
+- plant: ``MultibodyPlant`` on the four-post rig with the contact tires (no Magic Formula tire,
+  no body loaders), measuring on the step it integrates (``step_first``);
+- actuators: the hydraulic bank (``HydraulicActuator``, linear or nonlinear), stepped by its own
+  compiled kernels (``cosim.actuators``);
+- controller: the PID force-tracking loop (``ForceTrackingLoop``) around the two-loop fuzzy
+  controller (``TwoLoopFuzzy``; its surfaces are looked up as ``CompiledMamdani.evaluate``);
+- master: no measurement delay and no sensor noise.
+
+Each exchange does what ``Master.exchange`` does with these parts, the same arithmetic in the
+same order (numba without fast-math: IEEE operations as Python's), so the records are the same
+to the bit (``tests/test_compiled_exchange.py``). One difference in work and none in results:
+MuJoCo computes the sensors on every physics step, as a bare ``mj_step`` does. The reference
+switches them off between measurements, and nothing integrated depends on them.
+
+Divergence: a non-finite measurement stops a block before the controller sees it, and a new
+MuJoCo warning stops it after the interval in which it appeared. Python then raises as the
+reference would, at the same time. A non-finite sensor value reaches only the measurements made
+from it here (the reference's matrix product spreads it to all of them: 0 * NaN), so the report
+names the measurement it came in by. A MuJoCo *error* (not a warning) inside the compiled loop
+would end the process instead of raising; MuJoCo raises none for this car's fixed-size model.
+
+Compiling the loop takes about 15 s, so numba caches it beside this module (``__pycache__``). Its
+cache sees changes to this file only, not to the kernels it calls in ``cosim.actuators`` and
+``cosim.vehicle.strut``: after changing those, delete ``cosim/__pycache__/compiled_exchange*``
+(the tests here, which compare with the reference, fail until then).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import sys
+from pathlib import Path
+from typing import NamedTuple
+
+import mujoco
+import numba
+import numpy as np
+
+from controllers.fuzzy import CompiledMamdani, TwoLoopFuzzy
+from controllers.pid import ForceTrackingLoop
+from cosim.actuators import HydraulicActuator, _linear_bank_step, _nonlinear_bank_step
+from cosim.loop import BOUNDS_BLOCK, Master
+from cosim.plants.multibody import MultibodyPlant
+from cosim.vehicle.passive_callbacks import (
+    call_model_data,
+    double_pointer,
+    int32_pointer,
+    int64_pointer,
+)
+from cosim.vehicle.strut import _forces_to_wheel
+
+#: why a block ended (``_run_block``'s second result): at ``k_stop``, at a non-finite
+#: measurement, at a new MuJoCo warning, at a closure sample due
+BLOCK_DONE, NON_FINITE, WARNING, SAMPLE = 0, 1, 2, 3
+#: ``counters`` entries: the plant's step index, next closure-sample step, poses kept, wait
+STEP, NEXT_SAMPLE, N_POSES, POSE_WAIT = range(4)
+#: the progress callback is called after every exchange k with k % PROGRESS_EVERY == 0
+PROGRESS_EVERY = 256
+
+
+def _mj_step_address() -> int | None:
+    """The address of MuJoCo's C ``mj_step`` in the library the bindings load, None if the
+    library is not found beside them."""
+    names = {"linux": "libmujoco.so*", "darwin": "libmujoco*.dylib", "win32": "mujoco.dll"}
+    pattern = names.get(sys.platform, "libmujoco.so*")
+    found = sorted(Path(mujoco.__file__).parent.glob(pattern))
+    if not found:
+        return None
+    return ctypes.cast(ctypes.CDLL(str(found[0])).mj_step, ctypes.c_void_p).value
+
+
+@numba.njit(cache=True)
+def _surface(flat, geometry, e, ec):
+    """``CompiledMamdani.evaluate``: ``geometry`` is (grid points, e low, e high, e scale, ec
+    low, ec high, ec scale), ``flat`` the surface as float64."""
+    n = int(geometry[0])
+    last_node, last_cell = n - 1.0, n - 2
+    if e <= geometry[1]:
+        x = 0.0
+    elif e >= geometry[2]:
+        x = last_node
+    else:
+        x = (e - geometry[1]) * geometry[3]
+    if ec <= geometry[4]:
+        y = 0.0
+    elif ec >= geometry[5]:
+        y = last_node
+    else:
+        y = (ec - geometry[4]) * geometry[6]
+    i = int(x)
+    j = int(y)
+    if i > last_cell:
+        i = last_cell
+    if j > last_cell:
+        j = last_cell
+    fx = x - i
+    fy = y - j
+    k = i * n + j
+    v00 = flat[k]
+    v01 = flat[k + 1]
+    v10 = flat[k + n]
+    v11 = flat[k + n + 1]
+    return v00 + fx * (v10 - v00) + fy * (v01 - v00) + fx * fy * (v00 - v01 - v10 + v11)
+
+
+class ControllerArrays(NamedTuple):
+    """``ForceTrackingLoop`` around ``TwoLoopFuzzy`` as arrays (``_controller_step``)."""
+
+    bounce: np.ndarray  # the bounce surface, float64 (``CompiledMamdani``)
+    bounce_geometry: np.ndarray  # its (grid points, e low, e high, e scale, ec low, ...)
+    pitch: np.ndarray
+    pitch_geometry: np.ndarray
+    #: ku_z, ke_z, kec_z, ku_phi, ke_phi, kec_phi, a, b, per corner, flow feed-forward
+    gains: np.ndarray
+    is_front: np.ndarray  # per outer command (corner): 1 at the front axle
+    channels: np.ndarray  # per PID channel: outer command, force and strut-velocity index in y
+    scales: np.ndarray  # per PID channel: strut per wheel
+    pid: np.ndarray  # keep, gain, kp, ki, tracking gain, lag a, lead, back, output limit
+    integral: np.ndarray  # the PID's state per channel
+    derivative: np.ndarray
+    lagged: np.ndarray
+    previous: np.ndarray
+
+
+class PlantArrays(NamedTuple):
+    """The multibody car on the rig with its hydraulic bank as arrays and views of its
+    ``MjData`` (``_run_block``)."""
+
+    addresses: np.ndarray  # mj_step, the MjModel, the MjData
+    counters: np.ndarray  # STEP, NEXT_SAMPLE, N_POSES, POSE_WAIT (written back each block)
+    #: physics steps, interval steps, closure-sample period, warnings so far, commands,
+    #: nonlinear bank, its sub-steps, pose stride
+    ints: np.ndarray
+    sensordata: np.ndarray
+    rows: np.ndarray  # per measurement: its (at most two) sensordata indices, -1 none
+    signs: np.ndarray  # their weights, +-1
+    offset: np.ndarray
+    angles: np.ndarray  # static pitch and roll
+    indices: np.ndarray  # the CG quaternion in sensordata, pitch and roll in the measurements
+    ratio_tables: np.ndarray  # ``strut.MotionRatios``
+    ratio_axis: np.ndarray  # its first travel, steps per metre, last index
+    travel_index: np.ndarray
+    force_index: np.ndarray
+    strut_per_wheel: np.ndarray
+    pads: np.ndarray  # pad centre heights per physics step and corner (``rig.PostRig``)
+    mocap_pos: np.ndarray  # views of MjData: the pads' positions, the struts' ctrl, velocities
+    ctrl: np.ndarray
+    commands: np.ndarray  # the held commands
+    velocity: np.ndarray
+    state: np.ndarray  # the bank's state (forces, spools)
+    coefficients: np.ndarray  # the bank's per-dt coefficients
+    warnings: np.ndarray  # MjData's warning counters
+    poses: np.ndarray  # ``capture_poses``'s arrays and MjData's xpos, xquat
+    quaternions: np.ndarray
+    xpos: np.ndarray
+    xquat: np.ndarray
+
+
+class MasterArrays(NamedTuple):
+    measurements: np.ndarray  # the record's
+    outputs: np.ndarray  # commands then monitor, per exchange
+    seen_index: np.ndarray  # the controller's measurements in the plant's
+
+
+def _table(arrays: NamedTuple) -> np.ndarray:
+    """The arrays of ``arrays`` as one table for the kernel: per field (address, shape padded
+    with 1 to three dimensions, first-axis stride in elements). numba unboxes every array it
+    is given at every call, about 0.3 us each; a table is one array (``_plant_views`` and the
+    others rebuild the views from it). Every array is float64 or int64, but MjData's warning
+    counters (int32); the table holds addresses only, so the caller keeps ``arrays``."""
+    rows = []
+    for name, array in zip(arrays._fields, arrays, strict=True):
+        dtypes = (np.int32,) if name == "warnings" else (np.float64, np.int64)
+        contiguous = array.ndim == 1 or array.flags.c_contiguous
+        if not contiguous or array.dtype not in dtypes:
+            raise ValueError(f"{name}: not an array the kernel can view")
+        shape = [*array.shape, 1, 1][:3]
+        stride = array.strides[0] // array.itemsize if array.ndim == 1 else shape[1] * shape[2]
+        rows.append([array.ctypes.data, *shape, stride])
+    return np.array(rows, dtype=np.int64)
+
+
+@numba.njit(inline="always")
+def _f1(t, i):
+    return numba.carray(double_pointer(t[i, 0]), (t[i, 1] * t[i, 4],))[:: t[i, 4]]
+
+
+@numba.njit(inline="always")
+def _f2(t, i):
+    return numba.carray(double_pointer(t[i, 0]), (t[i, 1], t[i, 2]))
+
+
+@numba.njit(inline="always")
+def _f3(t, i):
+    return numba.carray(double_pointer(t[i, 0]), (t[i, 1], t[i, 2], t[i, 3]))
+
+
+@numba.njit(inline="always")
+def _i1(t, i):
+    return numba.carray(int64_pointer(t[i, 0]), (t[i, 1],))
+
+
+@numba.njit(inline="always")
+def _i2(t, i):
+    return numba.carray(int64_pointer(t[i, 0]), (t[i, 1], t[i, 2]))
+
+
+@numba.njit(inline="always")
+def _w1(t, i):  # int32, strided (MjData's warning counters)
+    return numba.carray(int32_pointer(t[i, 0]), (t[i, 1] * t[i, 4],))[:: t[i, 4]]
+
+
+@numba.njit(cache=True)
+def _plant_views(t):
+    return PlantArrays(
+        _i1(t, 0), _i1(t, 1), _i1(t, 2), _f1(t, 3), _i2(t, 4), _f2(t, 5), _f1(t, 6), _f1(t, 7),
+        _i1(t, 8), _f2(t, 9), _f1(t, 10), _i1(t, 11), _i1(t, 12), _f1(t, 13), _f2(t, 14),
+        _f2(t, 15), _f1(t, 16), _f1(t, 17), _f1(t, 18), _f2(t, 19), _f1(t, 20), _w1(t, 21),
+        _f3(t, 22), _f3(t, 23), _f2(t, 24), _f2(t, 25),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _controller_views(t):
+    return ControllerArrays(
+        _f1(t, 0), _f1(t, 1), _f1(t, 2), _f1(t, 3), _f1(t, 4), _i1(t, 5), _i2(t, 6), _f1(t, 7),
+        _f1(t, 8), _f1(t, 9), _f1(t, 10), _f1(t, 11), _f1(t, 12),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _master_views(t):
+    return MasterArrays(_f2(t, 0), _f2(t, 1), _i1(t, 2))
+
+
+@numba.njit(cache=True)
+def _controller_step(y, dt, c, commands, monitor):
+    """``ForceTrackingLoop.step`` around ``TwoLoopFuzzy.step`` on the seen measurements ``y``:
+    the valve commands into ``commands``, the monitor (fuzzy heave force, pitch moment, then
+    the force demands) into ``monitor``."""
+    g, pid = c.gains, c.pid
+    ku_z, ke_z, kec_z, ku_phi, ke_phi, kec_phi = g[0], g[1], g[2], g[3], g[4], g[5]
+    a, b, per_corner, feedforward = g[6], g[7], g[8], g[9]
+    heave_force = ku_z * _surface(c.bounce, c.bounce_geometry, y[0] * ke_z, y[1] * kec_z)
+    pitch_moment = ku_phi * _surface(c.pitch, c.pitch_geometry, y[2] * ke_phi, y[3] * kec_phi)
+    monitor[0] = heave_force
+    monitor[1] = pitch_moment
+    front = (b * heave_force - pitch_moment) * per_corner
+    rear = (a * heave_force + pitch_moment) * per_corner
+    keep, gain, kp, ki, tracking = pid[0], pid[1], pid[2], pid[3], pid[4]
+    lag, lead, back, limit = pid[5], pid[6], pid[7], pid[8]
+    integral, derivative, lagged, previous = c.integral, c.derivative, c.lagged, c.previous
+    for i in range(c.channels.shape[0]):
+        demand = front if c.is_front[c.channels[i, 0]] else rear
+        monitor[2 + i] = demand
+        error = (demand - y[c.channels[i, 1]]) * c.scales[i]
+        flow = feedforward * y[c.channels[i, 2]]
+        rate = keep * derivative[i] + gain * (error - previous[i])
+        derivative[i] = rate
+        previous[i] = error
+        target = kp * error + integral[i] + rate
+        target += flow
+        raw = lead * target - back * lagged[i]
+        output = -limit if raw < -limit else limit if raw > limit else raw
+        reached = lag * lagged[i] + (1.0 - lag) * output
+        lagged[i] = reached
+        integral[i] += dt * (ki * error + tracking * (reached - target))
+        commands[i] = output
+
+
+@numba.njit(cache=True)
+def _measure(p, out):
+    """``MultibodyPlant._measure`` of the contact-tire car on the rig into ``out``."""
+    sensordata = p.sensordata
+    for r in range(out.shape[0]):  # each row: at most two +-1 weights (the sum is exact)
+        value = 0.0
+        for t in range(p.rows.shape[1]):
+            if p.rows[r, t] >= 0:
+                value += p.signs[r, t] * sensordata[p.rows[r, t]]
+        out[r] = value - p.offset[r]
+    q = p.indices[0]
+    w, x, y, z = sensordata[q], sensordata[q + 1], sensordata[q + 2], sensordata[q + 3]
+    r20 = 2.0 * (x * z - w * y)
+    r21 = 2.0 * (y * z + w * x)
+    r22 = 1.0 - 2.0 * (x * x + y * y)
+    r20 = -1.0 if r20 < -1.0 else 1.0 if r20 > 1.0 else r20
+    out[p.indices[1]] = -math.asin(r20) - p.angles[0]
+    out[p.indices[2]] = math.atan2(r21, r22) - p.angles[1]
+    axis = p.ratio_axis
+    _forces_to_wheel(
+        p.ratio_tables, axis[0], axis[1], int(axis[2]), out, p.travel_index, p.force_index,
+        p.strut_per_wheel,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _step_actuators(p):
+    """``HydraulicActuator.step`` over one physics step with the held commands."""
+    if p.ints[5]:
+        _nonlinear_bank_step(p.coefficients, p.ints[6], p.commands, p.velocity, p.state)
+    else:
+        _linear_bank_step(p.coefficients, p.commands, p.velocity, p.state)
+
+
+@numba.njit(cache=True)
+def _physics_step(p, step):
+    """Physics step ``step``'s inputs (pads, actuator forces) and its ``mj_step``."""
+    for c in range(p.pads.shape[1]):
+        p.mocap_pos[c, 2] = p.pads[step, c]
+    for c in range(p.ctrl.shape[0]):
+        p.ctrl[c] = p.state[0, c]
+    call_model_data(p.addresses[0], p.addresses[1], p.addresses[2])
+
+
+@numba.njit(cache=True, nogil=True)
+def _run_block(k, k_stop, interval, plant_table, controller_table, master_table):
+    """Exchanges ``k`` .. at most ``k_stop - 1`` (``Master.exchange`` on the parts of the module
+    docstring); returns (the next exchange, why the block ended). It ends early at a
+    non-finite measurement (before the controller sees it: that exchange is not done), or
+    after an interval that ends with a new MuJoCo warning or with a closure sample due
+    (``MujocoPlant._end_interval``'s two parts)."""
+    p = _plant_views(plant_table)
+    c = _controller_views(controller_table)
+    m = _master_views(master_table)
+    counters, ints = p.counters, p.ints
+    n_steps, n_sub, warning_count, n_commands = ints[0], ints[1], ints[3], ints[4]
+    seen = np.empty(m.seen_index.shape[0])
+    while k < k_stop:
+        step = counters[STEP]
+        _physics_step(p, min(step, n_steps - 1))  # the measurement's step (``step_first``)
+        row = m.measurements[k]
+        _measure(p, row)
+        if counters[N_POSES] < p.poses.shape[0]:
+            if counters[POSE_WAIT] == 0:
+                p.poses[counters[N_POSES]] = p.xpos
+                p.quaternions[counters[N_POSES]] = p.xquat
+                counters[N_POSES] += 1
+                counters[POSE_WAIT] = ints[7]
+            counters[POSE_WAIT] -= 1
+        total = 0.0
+        for j in range(seen.shape[0]):
+            seen[j] = row[m.seen_index[j]]
+            total += seen[j]
+        if not math.isfinite(total):
+            return k, NON_FINITE
+        out = m.outputs[k]
+        _controller_step(seen, interval, c, out[:n_commands], out[n_commands:])
+        p.commands[:] = out[:n_commands]
+        _step_actuators(p)  # the interval's first step is the measurement's
+        for s in range(1, n_sub):
+            _physics_step(p, step + s)
+            _step_actuators(p)
+        step += n_sub
+        counters[STEP] = step
+        k += 1
+        if p.warnings.sum() > warning_count:
+            return k, WARNING
+        if step >= counters[NEXT_SAMPLE] or step >= n_steps - 1:
+            return k, SAMPLE
+    return k, BLOCK_DONE
+
+
+def _surface_arrays(surface: CompiledMamdani) -> tuple[np.ndarray, np.ndarray]:
+    """A surface's values as float64 (exactly its float32 ones) and its lookup geometry."""
+    geometry = [surface.grid_points, surface._e_lo, surface._e_hi, surface._e_scale]
+    geometry += [surface._ec_lo, surface._ec_hi, surface._ec_scale]
+    return np.asarray(surface._flat, dtype=np.float64), np.array(geometry, dtype=float)
+
+
+def _sparse_rows(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of the measurement map its sensordata indices and weights (at most two)."""
+    rows = np.full((len(weights), 2), -1, dtype=np.int64)
+    signs = np.zeros((len(weights), 2))
+    for r, row in enumerate(weights):
+        nonzero = np.flatnonzero(row)
+        if len(nonzero) > 2 or not np.all(np.abs(row[nonzero]) == 1.0):
+            raise ValueError(f"measurement row {r} is not at most two weights of +-1")
+        rows[r, : len(nonzero)] = nonzero
+        signs[r, : len(nonzero)] = row[nonzero]
+    return rows, signs
+
+
+class CompiledExchanges:
+    """The exchanges of one ``Master`` run by ``_run_block`` (``for_master`` decides whether
+    its parts allow it). ``drive`` runs exchanges 0 .. n-1; ``cosim.loop.drive`` runs the
+    last one (``Master.exchange``) after it."""
+
+    def __init__(self, master: Master, mj_step: int):
+        self.master = master
+        plant, controller = master.plant, master.controller
+        self.plant, self.controller = plant, controller
+        self._pid, self._outer = controller.pid, controller.outer
+        self.counters = np.zeros(4, dtype=np.int64)
+        self._ints = np.zeros(8, dtype=np.int64)
+        self._pid_state = np.zeros((4, self._pid.channels))
+        self._master_arrays = MasterArrays(
+            master.record.measurements, master._outputs, master.meas_idx.astype(np.int64)
+        )
+        self._master = _table(self._master_arrays)
+        self._mj_step = mj_step
+
+    def _load(self) -> None:
+        """The kernel's arrays from the parts as ``Master.reset`` left them."""
+        master, plant, pid, outer = self.master, self.plant, self._pid, self._outer
+        model, data, act, controller = plant.model, plant.data, plant.actuator, self.controller
+        if act._dt != plant.dt:
+            act._prepare(plant.dt)
+        if pid._dt != master.interval:
+            pid._prepare(master.interval)
+        names, ratios = plant.measurement_names, plant._ratios
+        rows, signs = _sparse_rows(plant._weights)
+        self._ints[:] = (
+            plant._n_steps, master.n_sub, plant._sample_steps, plant.warning_count,
+            len(plant.command_names), act._nonlinear, act.n_sub, plant._pose_stride,
+        )  # fmt: skip
+        self.counters[:] = plant.step_index, plant._next_sample, plant._n_poses, plant._pose_wait
+        self._plant_arrays = PlantArrays(
+            addresses=np.array([self._mj_step, model._address, data._address], dtype=np.int64),
+            counters=self.counters,
+            ints=self._ints,
+            sensordata=data.sensordata,
+            rows=rows,
+            signs=signs,
+            offset=plant._offset,
+            angles=np.array(plant._static_angles, dtype=float),
+            indices=np.array(
+                [plant._quat_adr, names.index("pitch"), names.index("roll")], dtype=np.int64
+            ),
+            ratio_tables=ratios._tables,
+            ratio_axis=np.array([ratios._first, ratios._per_step, ratios._top], dtype=float),
+            travel_index=plant._travel_index.astype(np.int64),
+            force_index=plant._force_index.astype(np.int64),
+            strut_per_wheel=plant._strut_per_wheel,
+            pads=plant.rig.pad_heights,
+            mocap_pos=plant.data.mocap_pos,
+            ctrl=plant._ctrl,
+            commands=plant._commands,
+            velocity=plant._velocity,
+            state=act._state,
+            coefficients=(
+                act._nonlinear_coefficients if act._nonlinear else act._linear_coefficients
+            ),
+            warnings=plant._warning_numbers,
+            poses=plant.pose_positions,
+            quaternions=plant.pose_quaternions,
+            xpos=data.xpos,
+            xquat=data.xquat,
+        )
+        bounce, bounce_geometry = _surface_arrays(outer.bounce)
+        pitch, pitch_geometry = _surface_arrays(outer.pitch)
+        gains = [outer.ku_z, outer.ke_z, outer.kec_z, outer.ku_phi, outer.ke_phi, outer.kec_phi]
+        gains += [outer.a, outer.b, outer._per_corner, controller._feedforward]
+        pid_coefficients = [pid._keep, pid._gain, pid.kp, pid.ki, pid._tracking_gain]
+        pid_coefficients += [pid._a, pid._lead, pid._back, pid.output_limit]
+        self._pid_state[:] = pid.integral, pid.derivative, pid.lagged, pid._previous_error
+        self._controller_arrays = ControllerArrays(
+            bounce,
+            bounce_geometry,
+            pitch,
+            pitch_geometry,
+            np.array(gains, dtype=float),
+            np.array(outer._is_front, dtype=np.int64),
+            np.array([channel[:3] for channel in controller._channels], dtype=np.int64),
+            np.array([channel[3] for channel in controller._channels], dtype=float),
+            np.array(pid_coefficients, dtype=float),
+            *self._pid_state,
+        )
+        self._plant = _table(self._plant_arrays)
+        self._controller = _table(self._controller_arrays)
+
+    def _store(self) -> None:
+        """The kernel's state back into the parts, so that ``Master.exchange`` goes on from it."""
+        plant, pid, counters, master = self.plant, self._pid, self.counters, self.master
+        plant.step_index = int(counters[STEP])
+        plant._n_poses, plant._pose_wait = int(counters[N_POSES]), int(counters[POSE_WAIT])
+        plant._fresh = False
+        pid.integral, pid.derivative, pid.lagged, pid._previous_error = (
+            state.tolist() for state in self._pid_state
+        )
+        if master.record.n:
+            monitor = master._outputs[master.record.n - 1, len(plant.command_names) :].tolist()
+            self.controller.monitor[:] = monitor
+            self._outer.monitor[:] = monitor[: len(self._outer.monitor)]
+
+    def drive(self, progress=None) -> None:
+        """Exchanges 0 .. ``n_exchanges - 1`` from the reset parts, with the checks and the
+        progress calls of ``cosim.loop.drive`` between blocks, in the reference's order: the
+        bounds check of an exchange before the warning check and the sample of its interval."""
+        master, plant, rec, counters = self.master, self.plant, self.master.record, self.counters
+        n, interval = master.n_exchanges, master.interval
+        self._load()
+        tables = self._plant, self._controller, self._master
+        k = 0
+        try:
+            while k < n:
+                master.k = k
+                next_progress = -(-k // PROGRESS_EVERY) * PROGRESS_EVERY
+                k_stop = min(n, master._checked + BOUNDS_BLOCK, next_progress + 1)
+                k, why = _run_block(k, k_stop, interval, *tables)
+                rec.n = k
+                plant.step_index = int(counters[STEP])
+                if why == NON_FINITE:
+                    master.k = k
+                    master._check_bounds(k)
+                last = k - 1
+                if last - master._checked >= BOUNDS_BLOCK - 1:
+                    master._check_bounds(last)
+                if why == WARNING:
+                    plant._check_warnings()
+                if why == SAMPLE:
+                    plant._sample_if_due()
+                    counters[NEXT_SAMPLE] = plant._next_sample
+                if progress is not None and last % PROGRESS_EVERY == 0:
+                    progress(last / n)
+            master.k = n
+        finally:
+            self._store()
+
+
+def for_master(master: Master) -> CompiledExchanges | None:
+    """The compiled exchanges of ``master``, None where its parts have no compiled form
+    (module docstring)."""
+    plant, controller = master.plant, master.controller
+    eligible = (
+        isinstance(plant, MultibodyPlant)
+        and plant.rig is not None
+        and plant.tires is None
+        and not plant.rig.loaders
+        and plant.step_first
+        and isinstance(plant.actuator, HydraulicActuator)
+        and type(controller) is ForceTrackingLoop
+        and type(controller.outer) is TwoLoopFuzzy
+        and not controller._passthrough
+        and master.delay == 0
+        and master.noise is None
+        and not master._scatter
+        and master.n_sub >= 1
+    )
+    if not eligible:
+        return None
+    mj_step = _mj_step_address()
+    return None if mj_step is None else CompiledExchanges(master, mj_step)

@@ -1,0 +1,127 @@
+"""The compiled exchanges (``cosim.compiled_exchange``) against ``Master.exchange``, the plain
+reference: the same records to the bit, the same divergence reports, the same callbacks."""
+
+import numpy as np
+import pytest
+
+from cosim import compiled_exchange, run, scenario
+from cosim.loop import drive
+
+FLAGSHIP = "multibody-fuzzy-iso-c-50kmh"
+
+
+def _sim(name: str = FLAGSHIP, overrides: tuple[str, ...] = (), seconds: float = 0.6):
+    scen, source = scenario.load(name, [*overrides, f"sim.duration={seconds}"])
+    return run.build(scen, source)
+
+
+def _both(sim, sabotage=None, progress=False):
+    """The record, plant and controller state of a compiled run and of a plain run of
+    ``sim``; ``sabotage(sim)`` changes the inputs of each before it runs."""
+    results = []
+    for compiled in (True, False):
+        if sabotage is not None:
+            sabotage(sim)
+        sim.plant.capture_poses(64, stride=7)
+        master = run.master(sim)
+        fast = compiled_exchange.for_master(master) if compiled else None
+        assert (fast is not None) == compiled
+        calls = []
+        record = drive(master, calls.append if progress else None, fast)
+        plant, pid = sim.plant, sim.controller.pid
+        results.append(
+            {
+                "record": record,
+                "columns": {k: v.copy() for k, v in record.columns().items()},
+                "poses": (plant.pose_positions.copy(), plant.pose_quaternions.copy()),
+                "n_poses": plant._n_poses,
+                "step_index": plant.step_index,
+                "closure": plant.closure_violation_max_m,
+                "warnings": plant.warning_count,
+                "pid": (pid.integral, pid.derivative, pid.lagged, pid._previous_error),
+                "monitor": list(sim.controller.monitor),
+                "progress": calls,
+            }
+        )
+    return results
+
+
+def _assert_same(fast: dict, plain: dict, state: bool = True) -> None:
+    """The same records; with ``state``, the parts end in the same state (not after a
+    divergence: the compiled path finishes the exchange its block was in)."""
+    a, b = fast["record"], plain["record"]
+    assert (a.status, a.stop_time, a.n) == (b.status, b.stop_time, b.n)
+    # a non-finite sensor value: the plain map's matrix product spreads it to every
+    # measurement (0 * NaN), the compiled map only to those made from it
+    assert a.cause.split(":")[0] == b.cause.split(":")[0]
+    assert fast["columns"].keys() == plain["columns"].keys()
+    for name, values in fast["columns"].items():
+        np.testing.assert_array_equal(values, plain["columns"][name], err_msg=name, strict=True)
+    if not state:
+        return
+    for key in ("n_poses", "step_index", "closure", "warnings", "pid", "monitor", "progress"):
+        assert fast[key] == plain[key], key
+    for x, y in zip(fast["poses"], plain["poses"], strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [(), ("actuator.model=nonlinear",), ("road.class=D", "drive.speed_kmh=90")],
+    ids=["flagship", "nonlinear-hydraulic", "class-D-90kmh"],
+)
+def test_records_equal_the_plain_exchange_to_the_bit(overrides):
+    fast, plain = _both(_sim(overrides=overrides), progress=True)
+    assert fast["record"].status == "ok" and fast["progress"]
+    assert fast["n_poses"] > 1 and np.any(fast["columns"]["act_demand_fl"] != 0.0)
+    _assert_same(fast, plain)
+
+
+def _nan_pads_at(seconds: float):
+    def sabotage(sim):
+        rig = sim.plant.rig
+        if not hasattr(rig, "_clean_pads"):
+            rig._clean_pads = rig.pad_heights.copy()
+        rig.pad_heights[:] = rig._clean_pads
+        rig.pad_heights[round(seconds / sim.plant.dt) :, 0] = np.nan
+
+    return sabotage
+
+
+@pytest.mark.parametrize("seconds", [0.1005, 0.2373])
+def test_a_divergence_is_reported_as_by_the_plain_exchange(seconds, tmp_path, monkeypatch):
+    """A NaN pad height: reported at the same time, with the same rows kept, and the compiled
+    report names the measurement the NaN came in by."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT there
+    fast, plain = _both(_sim(), sabotage=_nan_pads_at(seconds))
+    assert fast["record"].status == "diverged" and "road_fl = nan" in fast["record"].cause
+    _assert_same(fast, plain, state=False)
+
+
+@pytest.mark.parametrize(
+    "name, overrides",
+    [
+        (FLAGSHIP, ("sim.delay_intervals=1",)),
+        (FLAGSHIP, ("vehicle.params=multibody_road",)),
+        (FLAGSHIP, ("controller.type=lqr",)),
+        ("multibody-passive-iso-c-50kmh", ()),
+        ("half-fuzzy-hydraulic-iso-c-50kmh", ()),
+    ],
+    ids=["delay", "magic-formula-tire", "lqr", "passive", "lumped-half-car"],
+)
+def test_parts_without_a_compiled_form_run_the_plain_exchange(name, overrides):
+    sim = _sim(name, overrides, seconds=0.05)
+    assert compiled_exchange.for_master(run.master(sim)) is None
+
+
+def test_a_run_uses_the_compiled_exchanges_where_it_can(monkeypatch):
+    used = []
+    original = compiled_exchange.CompiledExchanges.drive
+
+    def spy(self, progress=None):
+        used.append(self)
+        return original(self, progress)
+
+    monkeypatch.setattr(compiled_exchange.CompiledExchanges, "drive", spy)
+    record = run.execute(_sim(seconds=0.05))
+    assert len(used) == 1 and record.status == "ok" and record.n == 51
