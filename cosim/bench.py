@@ -62,14 +62,23 @@ def _build(name: str, overrides: list[str], seconds: float) -> run.Simulation:
     return run.build(scen, source)
 
 
-def _bare_step_us(sim: run.Simulation, n_steps: int) -> float:
+def _bare_step_us(sim: run.Simulation, n_steps: int, sensors_every: int = 1) -> float:
+    """Per step, ``n_steps`` plain ``mj_step`` from the plant's reset state; with
+    ``sensors_every`` n, MuJoCo computes the sensors on every n-th step only, as the
+    co-simulation does (its plants measure once per exchange of n physics steps)."""
     plant = sim.plant
     plant.reset()
     m, d = plant.model, plant.data
+    flags = m.opt.disableflags
+    without = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
     start = time.perf_counter()
-    for _ in range(n_steps):
+    for k in range(n_steps):
+        if sensors_every > 1:
+            m.opt.disableflags = flags if k % sensors_every == 0 else without
         mujoco.mj_step(m, d)
-    return (time.perf_counter() - start) / n_steps * 1e6
+    elapsed = time.perf_counter() - start
+    m.opt.disableflags = flags
+    return elapsed / n_steps * 1e6
 
 
 def _cosim_step_us(sim: run.Simulation, plain: bool = False) -> float:
@@ -81,13 +90,19 @@ def _cosim_step_us(sim: run.Simulation, plain: bool = False) -> float:
 
 
 def cosim_vs_bare(seconds: float) -> list[dict]:
+    """Per case, the co-simulation's physics step against the bare ``mj_step`` (sensors on
+    every step: ``rate_ratio``) and against the bare ``mj_step`` that computes the sensors
+    only where the co-simulation measures (``rate_ratio_same_sensors``: the same MuJoCo work,
+    so what is left is the co-simulation's own cost)."""
     rows = []
     for label, name, overrides, plain in COSIM_CASES:
         sim = _build(name, overrides, seconds)
         n_steps = len(sim.inputs.time) - 1
-        bare = cosim = math.inf
+        n_sub = round(sim.scenario.sim.interval / sim.plant.dt)
+        bare = bare_measuring = cosim = math.inf
         for _ in range(COSIM_REPEATS):
             bare = min(bare, _bare_step_us(sim, n_steps))
+            bare_measuring = min(bare_measuring, _bare_step_us(sim, n_steps, n_sub))
             cosim = min(cosim, _cosim_step_us(sim, plain))
         rows.append(
             {
@@ -98,8 +113,10 @@ def cosim_vs_bare(seconds: float) -> list[dict]:
                 "timestep_s": sim.plant.dt,
                 "exchange_interval_s": sim.scenario.sim.interval,
                 "bare_mj_step_us": bare,
+                "bare_mj_step_same_sensors_us": bare_measuring,
                 "cosim_step_us": cosim,
                 "rate_ratio": bare / cosim,
+                "rate_ratio_same_sensors": bare_measuring / cosim,
             }
         )
     return rows
@@ -363,11 +380,15 @@ def bench(seconds: float = 2.0) -> dict:
 
 def table(result: dict) -> str:
     lines = [f"machine: {result['machine']}", ""]
-    lines.append(f"{'co-simulation case':40s} {'bare µs':>9} {'cosim µs':>9} {'ratio':>6}")
+    lines.append(
+        f"{'co-simulation case':52s} {'bare µs':>9} {'cosim µs':>9} {'ratio':>6}"
+        f"   (bare measuring as the co-simulation: µs, ratio)"
+    )
     for row in result["cosim_vs_bare_mj_step"]:
         lines.append(
-            f"{row['case']:40s} {row['bare_mj_step_us']:9.1f} {row['cosim_step_us']:9.1f} "
-            f"{row['rate_ratio']:6.2f}"
+            f"{row['case']:52s} {row['bare_mj_step_us']:9.1f} {row['cosim_step_us']:9.1f} "
+            f"{row['rate_ratio']:6.2f}   {row['bare_mj_step_same_sensors_us']:9.1f} "
+            f"{row['rate_ratio_same_sensors']:6.2f}"
         )
     rr = result["road_vs_rig"]
     lines.append(

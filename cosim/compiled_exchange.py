@@ -2,13 +2,15 @@
 
 ``Master.exchange`` (``cosim.loop``) is the reference. It makes a few dozen Python calls between
 each two ``mj_step``: the measurement map, the fuzzy and PID controllers, the command hold, the
-pads and the actuator bank of every physics step. However little each does, the Python code and
-MuJoCo's evict each other from the caches, and the loop runs at about two thirds of the bare
-``mj_step`` rate. Where every part of an exchange has a compiled form, ``CompiledExchanges``
-runs the exchanges in one numba function that calls MuJoCo's C ``mj_step`` itself. Between
-blocks of exchanges, Python runs what the reference runs there: the master's bounds check
-(``Master._check_bounds``), the plant's loop-closure samples and warning check
-(``MujocoPlant._end_interval``), the progress callback, and the last exchange (``exchange``).
+pads and the actuator bank of every physics step, the divergence checks. However little each
+does, the Python code and MuJoCo's evict each other from the caches, and the loop runs at about
+two thirds of the bare ``mj_step`` rate. Where every part of an exchange has a compiled form,
+``CompiledExchanges`` runs the exchanges in one numba function, ``_run_block``, that calls
+MuJoCo's C ``mj_step`` itself, with the checks of the reference in it: the master's bounds check
+every ``BOUNDS_BLOCK`` exchanges, the plant's warning check after every interval and its
+loop-closure samples. It returns to Python only where Python must act: to raise (a check
+failed), to check a full block of closure samples (``MultibodyPlant._check_samples``), to call
+the progress callback, and for the last exchange (``Master.exchange``).
 
 Parts with a compiled form (``for_master`` returns None for any other combination):
 
@@ -21,17 +23,18 @@ Parts with a compiled form (``for_master`` returns None for any other combinatio
 - master: no measurement delay and no sensor noise.
 
 Each exchange does what ``Master.exchange`` does with these parts, the same arithmetic in the
-same order (numba without fast-math: IEEE operations as Python's), so the records are the same
-to the bit (``tests/test_compiled_exchange.py``). One difference in work and none in results:
-MuJoCo computes the sensors on every physics step, as a bare ``mj_step`` does. The reference
-switches them off between measurements, and nothing integrated depends on them.
+same order (numba without fast-math: IEEE operations as Python's), so the records and the
+parts' states are the same to the bit (``tests/test_compiled_exchange.py``). MuJoCo's own fields
+that the bindings give only by value (``opt.disableflags``, to switch the sensors off between
+measurements as the reference does) or as a fresh view (``efc_pos``) are reached at the
+addresses ``cosim.mujoco_fields`` finds; without them, or without MuJoCo's library beside the
+bindings, every exchange is the reference's.
 
-Divergence: a non-finite measurement stops a block before the controller sees it, and a new
-MuJoCo warning stops it after the interval in which it appeared. Python then raises as the
-reference would, at the same time. A non-finite sensor value reaches only the measurements made
-from it here (the reference's matrix product spreads it to all of them: 0 * NaN), so the report
-names the measurement it came in by. A MuJoCo *error* (not a warning) inside the compiled loop
-would end the process instead of raising; MuJoCo raises none for this car's fixed-size model.
+Divergence: it is reported at the same time, with the same rows kept, as by the reference. A
+non-finite sensor value reaches only the measurements made from it here (the reference's matrix
+product spreads it to all of them: 0 * NaN), so the report names the measurement it came in by.
+A MuJoCo *error* (not a warning) inside the compiled loop would end the process instead of
+raising; MuJoCo raises none for this car's fixed-size model.
 
 Compiling the loop takes about 15 s, so numba caches it beside this module (``__pycache__``). Its
 cache sees changes to this file only, not to the kernels it calls in ``cosim.actuators`` and
@@ -53,6 +56,7 @@ import numpy as np
 
 from controllers.fuzzy import CompiledMamdani, TwoLoopFuzzy
 from controllers.pid import ForceTrackingLoop
+from cosim import mujoco_fields
 from cosim.actuators import HydraulicActuator, _linear_bank_step, _nonlinear_bank_step
 from cosim.loop import BOUNDS_BLOCK, Master
 from cosim.plants.multibody import MultibodyPlant
@@ -64,24 +68,173 @@ from cosim.vehicle.passive_callbacks import (
 )
 from cosim.vehicle.strut import _forces_to_wheel
 
-#: why a block ended (``_run_block``'s second result): at ``k_stop``, at a non-finite
-#: measurement, at a new MuJoCo warning, at a closure sample due
-BLOCK_DONE, NON_FINITE, WARNING, SAMPLE = 0, 1, 2, 3
-#: ``counters`` entries: the plant's step index, next closure-sample step, poses kept, wait
-STEP, NEXT_SAMPLE, N_POSES, POSE_WAIT = range(4)
+#: why ``_run_block`` returned: it reached ``k_stop``; the master's bounds check failed (or a
+#: measurement is not finite); a new MuJoCo warning; a full block of closure samples to check
+BLOCK_DONE, OUT_OF_BOUNDS, WARNING, SAMPLES_FULL = 0, 1, 2, 3
+#: ``counters`` entries, the state the kernel and Python share: the plant's step index, its
+#: next closure-sample step, samples in its block, poses kept, exchanges to the next pose, the
+#: master's first unchecked row
+STEP, NEXT_SAMPLE, FILL, N_POSES, POSE_WAIT, CHECKED = range(6)
 #: the progress callback is called after every exchange k with k % PROGRESS_EVERY == 0
 PROGRESS_EVERY = 256
+_NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
 def _mj_step_address() -> int | None:
     """The address of MuJoCo's C ``mj_step`` in the library the bindings load, None if the
     library is not found beside them."""
     names = {"linux": "libmujoco.so*", "darwin": "libmujoco*.dylib", "win32": "mujoco.dll"}
-    pattern = names.get(sys.platform, "libmujoco.so*")
-    found = sorted(Path(mujoco.__file__).parent.glob(pattern))
+    found = sorted(Path(mujoco.__file__).parent.glob(names.get(sys.platform, "libmujoco.so*")))
     if not found:
         return None
     return ctypes.cast(ctypes.CDLL(str(found[0])).mj_step, ctypes.c_void_p).value
+
+
+class ControllerArrays(NamedTuple):
+    """``ForceTrackingLoop`` around ``TwoLoopFuzzy`` as arrays (``_controller_step``)."""
+
+    bounce: np.ndarray  # the bounce surface, float64 (``CompiledMamdani``)
+    bounce_geometry: np.ndarray  # its (grid points, e low, e high, e scale, ec low, ...)
+    pitch: np.ndarray
+    pitch_geometry: np.ndarray
+    #: ku_z, ke_z, kec_z, ku_phi, ke_phi, kec_phi, a, b, per corner, flow feed-forward
+    gains: np.ndarray
+    is_front: np.ndarray  # per outer command (corner): 1 at the front axle
+    channels: np.ndarray  # per PID channel: outer command, force and strut-velocity index in y
+    scales: np.ndarray  # per PID channel: strut per wheel
+    pid: np.ndarray  # keep, gain, kp, ki, tracking gain, lag a, lead, back, output limit
+    integral: np.ndarray  # the PID's state per channel
+    derivative: np.ndarray
+    lagged: np.ndarray
+    previous: np.ndarray
+
+
+class PlantArrays(NamedTuple):
+    """The multibody car on the rig with its hydraulic bank as arrays and views of its
+    ``MjData`` (``_run_block``)."""
+
+    #: mj_step, the MjModel, the MjData, opt.disableflags, the efc_pos field
+    addresses: np.ndarray
+    counters: np.ndarray  # STEP, ... (module constants), shared with Python
+    #: physics steps, interval steps, closure-sample period, warnings so far, commands,
+    #: nonlinear bank, its sub-steps, pose stride, disable flags, closure rows start, stop
+    ints: np.ndarray
+    sensordata: np.ndarray
+    rows: np.ndarray  # per measurement: its (at most two) sensordata indices, -1 none
+    signs: np.ndarray  # their weights, +-1
+    offset: np.ndarray
+    angles: np.ndarray  # static pitch and roll
+    indices: np.ndarray  # the CG quaternion in sensordata, pitch and roll in the measurements
+    ratio_tables: np.ndarray  # ``strut.MotionRatios``
+    ratio_axis: np.ndarray  # its first travel, steps per metre, last index
+    travel_index: np.ndarray
+    force_index: np.ndarray
+    strut_per_wheel: np.ndarray
+    pads: np.ndarray  # pad centre heights per physics step and corner (``rig.PostRig``)
+    mocap_pos: np.ndarray  # views of MjData: the pads' positions, the struts' ctrl, velocities
+    ctrl: np.ndarray
+    commands: np.ndarray  # the held commands
+    velocity: np.ndarray
+    state: np.ndarray  # the bank's state (forces, spools)
+    coefficients: np.ndarray  # the bank's per-dt coefficients
+    warnings: np.ndarray  # MjData's warning counters
+    poses: np.ndarray  # ``capture_poses``'s arrays and MjData's xpos, xquat
+    quaternions: np.ndarray
+    xpos: np.ndarray
+    xquat: np.ndarray
+    closure_block: np.ndarray  # the plant's block of closure samples and their steps
+    block_steps: np.ndarray
+
+
+class MasterArrays(NamedTuple):
+    measurements: np.ndarray  # the record's
+    outputs: np.ndarray  # commands then monitor, per exchange
+    seen_index: np.ndarray  # the controller's measurements in the plant's
+    bounds: np.ndarray  # per measurement (``loop.physical_bounds``)
+
+
+#: each field's view in the kernel (``_views``): f/i/w float64/int64/int32, and its dimensions
+PLANT_KINDS = (
+    "i1", "i1", "i1", "f1", "i2", "f2", "f1", "f1", "i1", "f2", "f1", "i1", "i1", "f1", "f2",
+    "f2", "f1", "f1", "f1", "f2", "f1", "w1", "f3", "f3", "f2", "f2", "f2", "i1",
+)  # fmt: skip
+CONTROLLER_KINDS = ("f1", "f1", "f1", "f1", "f1", "i1", "i2", "f1", "f1", "f1", "f1", "f1", "f1")
+MASTER_KINDS = ("f2", "f2", "i1", "f1")
+_DTYPES = {"f": np.float64, "i": np.int64, "w": np.int32}
+
+
+def _table(arrays: NamedTuple, kinds: tuple[str, ...]) -> np.ndarray:
+    """The arrays of ``arrays`` as one table for the kernel: per field (address, shape padded
+    with 1 to three dimensions, first-axis stride in elements). numba unboxes every array it
+    is given at every call, about 0.3 us each; a table is one array, from which the kernel
+    rebuilds the views (``_plant_views`` and the others, field by field as ``kinds``). The
+    table holds addresses only: the caller keeps ``arrays``."""
+    rows = []
+    for name, array, kind in zip(arrays._fields, arrays, kinds, strict=True):
+        dtype, ndim = _DTYPES[kind[0]], int(kind[1])
+        contiguous = array.ndim == 1 or array.flags.c_contiguous
+        if array.dtype != dtype or array.ndim != ndim or not contiguous:
+            raise ValueError(f"{name}: {array.dtype} {array.shape}, the kernel views {kind}")
+        shape = [*array.shape, 1, 1][:3]
+        stride = array.strides[0] // array.itemsize if ndim == 1 else 0
+        rows.append([array.ctypes.data, *shape, stride])
+    return np.array(rows, dtype=np.int64)
+
+
+@numba.njit(inline="always")
+def _f1(t, i):
+    return numba.carray(double_pointer(t[i, 0]), (t[i, 1] * t[i, 4],))[:: t[i, 4]]
+
+
+@numba.njit(inline="always")
+def _f2(t, i):
+    return numba.carray(double_pointer(t[i, 0]), (t[i, 1], t[i, 2]))
+
+
+@numba.njit(inline="always")
+def _f3(t, i):
+    return numba.carray(double_pointer(t[i, 0]), (t[i, 1], t[i, 2], t[i, 3]))
+
+
+@numba.njit(inline="always")
+def _i1(t, i):
+    return numba.carray(int64_pointer(t[i, 0]), (t[i, 1] * t[i, 4],))[:: t[i, 4]]
+
+
+@numba.njit(inline="always")
+def _i2(t, i):
+    return numba.carray(int64_pointer(t[i, 0]), (t[i, 1], t[i, 2]))
+
+
+@numba.njit(inline="always")
+def _w1(t, i):
+    return numba.carray(int32_pointer(t[i, 0]), (t[i, 1] * t[i, 4],))[:: t[i, 4]]
+
+
+@numba.njit(cache=True)
+def _plant_views(t):
+    """``PlantArrays`` from its table (the views as ``PLANT_KINDS``)."""
+    return PlantArrays(
+        _i1(t, 0), _i1(t, 1), _i1(t, 2), _f1(t, 3), _i2(t, 4), _f2(t, 5), _f1(t, 6), _f1(t, 7),
+        _i1(t, 8), _f2(t, 9), _f1(t, 10), _i1(t, 11), _i1(t, 12), _f1(t, 13), _f2(t, 14),
+        _f2(t, 15), _f1(t, 16), _f1(t, 17), _f1(t, 18), _f2(t, 19), _f1(t, 20), _w1(t, 21),
+        _f3(t, 22), _f3(t, 23), _f2(t, 24), _f2(t, 25), _f2(t, 26), _i1(t, 27),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _controller_views(t):
+    """``ControllerArrays`` from its table (``CONTROLLER_KINDS``)."""
+    return ControllerArrays(
+        _f1(t, 0), _f1(t, 1), _f1(t, 2), _f1(t, 3), _f1(t, 4), _i1(t, 5), _i2(t, 6), _f1(t, 7),
+        _f1(t, 8), _f1(t, 9), _f1(t, 10), _f1(t, 11), _f1(t, 12),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _master_views(t):
+    """``MasterArrays`` from its table (``MASTER_KINDS``)."""
+    return MasterArrays(_f2(t, 0), _f2(t, 1), _i1(t, 2), _f1(t, 3))
 
 
 @numba.njit(cache=True)
@@ -116,136 +269,6 @@ def _surface(flat, geometry, e, ec):
     v10 = flat[k + n]
     v11 = flat[k + n + 1]
     return v00 + fx * (v10 - v00) + fy * (v01 - v00) + fx * fy * (v00 - v01 - v10 + v11)
-
-
-class ControllerArrays(NamedTuple):
-    """``ForceTrackingLoop`` around ``TwoLoopFuzzy`` as arrays (``_controller_step``)."""
-
-    bounce: np.ndarray  # the bounce surface, float64 (``CompiledMamdani``)
-    bounce_geometry: np.ndarray  # its (grid points, e low, e high, e scale, ec low, ...)
-    pitch: np.ndarray
-    pitch_geometry: np.ndarray
-    #: ku_z, ke_z, kec_z, ku_phi, ke_phi, kec_phi, a, b, per corner, flow feed-forward
-    gains: np.ndarray
-    is_front: np.ndarray  # per outer command (corner): 1 at the front axle
-    channels: np.ndarray  # per PID channel: outer command, force and strut-velocity index in y
-    scales: np.ndarray  # per PID channel: strut per wheel
-    pid: np.ndarray  # keep, gain, kp, ki, tracking gain, lag a, lead, back, output limit
-    integral: np.ndarray  # the PID's state per channel
-    derivative: np.ndarray
-    lagged: np.ndarray
-    previous: np.ndarray
-
-
-class PlantArrays(NamedTuple):
-    """The multibody car on the rig with its hydraulic bank as arrays and views of its
-    ``MjData`` (``_run_block``)."""
-
-    addresses: np.ndarray  # mj_step, the MjModel, the MjData
-    counters: np.ndarray  # STEP, NEXT_SAMPLE, N_POSES, POSE_WAIT (written back each block)
-    #: physics steps, interval steps, closure-sample period, warnings so far, commands,
-    #: nonlinear bank, its sub-steps, pose stride
-    ints: np.ndarray
-    sensordata: np.ndarray
-    rows: np.ndarray  # per measurement: its (at most two) sensordata indices, -1 none
-    signs: np.ndarray  # their weights, +-1
-    offset: np.ndarray
-    angles: np.ndarray  # static pitch and roll
-    indices: np.ndarray  # the CG quaternion in sensordata, pitch and roll in the measurements
-    ratio_tables: np.ndarray  # ``strut.MotionRatios``
-    ratio_axis: np.ndarray  # its first travel, steps per metre, last index
-    travel_index: np.ndarray
-    force_index: np.ndarray
-    strut_per_wheel: np.ndarray
-    pads: np.ndarray  # pad centre heights per physics step and corner (``rig.PostRig``)
-    mocap_pos: np.ndarray  # views of MjData: the pads' positions, the struts' ctrl, velocities
-    ctrl: np.ndarray
-    commands: np.ndarray  # the held commands
-    velocity: np.ndarray
-    state: np.ndarray  # the bank's state (forces, spools)
-    coefficients: np.ndarray  # the bank's per-dt coefficients
-    warnings: np.ndarray  # MjData's warning counters
-    poses: np.ndarray  # ``capture_poses``'s arrays and MjData's xpos, xquat
-    quaternions: np.ndarray
-    xpos: np.ndarray
-    xquat: np.ndarray
-
-
-class MasterArrays(NamedTuple):
-    measurements: np.ndarray  # the record's
-    outputs: np.ndarray  # commands then monitor, per exchange
-    seen_index: np.ndarray  # the controller's measurements in the plant's
-
-
-def _table(arrays: NamedTuple) -> np.ndarray:
-    """The arrays of ``arrays`` as one table for the kernel: per field (address, shape padded
-    with 1 to three dimensions, first-axis stride in elements). numba unboxes every array it
-    is given at every call, about 0.3 us each; a table is one array (``_plant_views`` and the
-    others rebuild the views from it). Every array is float64 or int64, but MjData's warning
-    counters (int32); the table holds addresses only, so the caller keeps ``arrays``."""
-    rows = []
-    for name, array in zip(arrays._fields, arrays, strict=True):
-        dtypes = (np.int32,) if name == "warnings" else (np.float64, np.int64)
-        contiguous = array.ndim == 1 or array.flags.c_contiguous
-        if not contiguous or array.dtype not in dtypes:
-            raise ValueError(f"{name}: not an array the kernel can view")
-        shape = [*array.shape, 1, 1][:3]
-        stride = array.strides[0] // array.itemsize if array.ndim == 1 else shape[1] * shape[2]
-        rows.append([array.ctypes.data, *shape, stride])
-    return np.array(rows, dtype=np.int64)
-
-
-@numba.njit(inline="always")
-def _f1(t, i):
-    return numba.carray(double_pointer(t[i, 0]), (t[i, 1] * t[i, 4],))[:: t[i, 4]]
-
-
-@numba.njit(inline="always")
-def _f2(t, i):
-    return numba.carray(double_pointer(t[i, 0]), (t[i, 1], t[i, 2]))
-
-
-@numba.njit(inline="always")
-def _f3(t, i):
-    return numba.carray(double_pointer(t[i, 0]), (t[i, 1], t[i, 2], t[i, 3]))
-
-
-@numba.njit(inline="always")
-def _i1(t, i):
-    return numba.carray(int64_pointer(t[i, 0]), (t[i, 1],))
-
-
-@numba.njit(inline="always")
-def _i2(t, i):
-    return numba.carray(int64_pointer(t[i, 0]), (t[i, 1], t[i, 2]))
-
-
-@numba.njit(inline="always")
-def _w1(t, i):  # int32, strided (MjData's warning counters)
-    return numba.carray(int32_pointer(t[i, 0]), (t[i, 1] * t[i, 4],))[:: t[i, 4]]
-
-
-@numba.njit(cache=True)
-def _plant_views(t):
-    return PlantArrays(
-        _i1(t, 0), _i1(t, 1), _i1(t, 2), _f1(t, 3), _i2(t, 4), _f2(t, 5), _f1(t, 6), _f1(t, 7),
-        _i1(t, 8), _f2(t, 9), _f1(t, 10), _i1(t, 11), _i1(t, 12), _f1(t, 13), _f2(t, 14),
-        _f2(t, 15), _f1(t, 16), _f1(t, 17), _f1(t, 18), _f2(t, 19), _f1(t, 20), _w1(t, 21),
-        _f3(t, 22), _f3(t, 23), _f2(t, 24), _f2(t, 25),
-    )  # fmt: skip
-
-
-@numba.njit(cache=True)
-def _controller_views(t):
-    return ControllerArrays(
-        _f1(t, 0), _f1(t, 1), _f1(t, 2), _f1(t, 3), _f1(t, 4), _i1(t, 5), _i2(t, 6), _f1(t, 7),
-        _f1(t, 8), _f1(t, 9), _f1(t, 10), _f1(t, 11), _f1(t, 12),
-    )  # fmt: skip
-
-
-@numba.njit(cache=True)
-def _master_views(t):
-    return MasterArrays(_f2(t, 0), _f2(t, 1), _i1(t, 2))
 
 
 @numba.njit(cache=True)
@@ -318,31 +341,57 @@ def _step_actuators(p):
 
 
 @numba.njit(cache=True)
-def _physics_step(p, step):
-    """Physics step ``step``'s inputs (pads, actuator forces) and its ``mj_step``."""
+def _physics_step(p, step, sensors):
+    """Physics step ``step``'s inputs (pads, actuator forces) and its ``mj_step``, with or
+    without the sensors."""
     for c in range(p.pads.shape[1]):
         p.mocap_pos[c, 2] = p.pads[step, c]
     for c in range(p.ctrl.shape[0]):
         p.ctrl[c] = p.state[0, c]
+    flags = numba.carray(int32_pointer(p.addresses[3]), (1,))
+    flags[0] = p.ints[8] if sensors else p.ints[8] | _NO_SENSORS
     call_model_data(p.addresses[0], p.addresses[1], p.addresses[2])
+    flags[0] = p.ints[8]
+
+
+@numba.njit(cache=True)
+def _within(rows, bounds):
+    """``Master._check_bounds``'s test: every |value| of ``rows`` within ``bounds``."""
+    for r in range(rows.shape[0]):
+        for j in range(rows.shape[1]):
+            if not abs(rows[r, j]) <= bounds[j]:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
+def _keep_sample(p, step):
+    """``MultibodyPlant._sample_constraints``'s copy: the last step's closure residuals (at
+    ``efc_pos``'s address now: it moves with the contacts) into the next row of the block."""
+    start = numba.carray(int64_pointer(p.addresses[4]), (1,))[0]  # the pointer field's value
+    efc_pos = numba.carray(double_pointer(start), (p.ints[10],))
+    fill = p.counters[FILL]
+    p.closure_block[fill] = efc_pos[p.ints[9] : p.ints[10]]
+    p.block_steps[fill] = step
+    p.counters[FILL] = fill + 1
 
 
 @numba.njit(cache=True, nogil=True)
 def _run_block(k, k_stop, interval, plant_table, controller_table, master_table):
-    """Exchanges ``k`` .. at most ``k_stop - 1`` (``Master.exchange`` on the parts of the module
-    docstring); returns (the next exchange, why the block ended). It ends early at a
-    non-finite measurement (before the controller sees it: that exchange is not done), or
-    after an interval that ends with a new MuJoCo warning or with a closure sample due
-    (``MujocoPlant._end_interval``'s two parts)."""
+    """Exchanges ``k`` .. at most ``k_stop - 1``, each as ``Master.exchange`` on the parts of
+    the module docstring, then the end of its interval as ``MujocoPlant._end_interval``.
+    Returns the next exchange and why it returned; after ``OUT_OF_BOUNDS`` the returned
+    exchange is measured but not done (the controller has not seen it)."""
     p = _plant_views(plant_table)
     c = _controller_views(controller_table)
     m = _master_views(master_table)
     counters, ints = p.counters, p.ints
-    n_steps, n_sub, warning_count, n_commands = ints[0], ints[1], ints[3], ints[4]
+    n_steps, n_sub, sample_steps, warning_count = ints[0], ints[1], ints[2], ints[3]
+    n_commands = ints[4]
     seen = np.empty(m.seen_index.shape[0])
     while k < k_stop:
         step = counters[STEP]
-        _physics_step(p, min(step, n_steps - 1))  # the measurement's step (``step_first``)
+        _physics_step(p, min(step, n_steps - 1), True)  # the measurement's step (step_first)
         row = m.measurements[k]
         _measure(p, row)
         if counters[N_POSES] < p.poses.shape[0]:
@@ -356,14 +405,16 @@ def _run_block(k, k_stop, interval, plant_table, controller_table, master_table)
         for j in range(seen.shape[0]):
             seen[j] = row[m.seen_index[j]]
             total += seen[j]
-        if not math.isfinite(total):
-            return k, NON_FINITE
+        if not math.isfinite(total) or k - counters[CHECKED] >= BOUNDS_BLOCK - 1:
+            if not _within(m.measurements[counters[CHECKED] : k + 1], m.bounds):
+                return k, OUT_OF_BOUNDS
+            counters[CHECKED] = k + 1
         out = m.outputs[k]
         _controller_step(seen, interval, c, out[:n_commands], out[n_commands:])
         p.commands[:] = out[:n_commands]
         _step_actuators(p)  # the interval's first step is the measurement's
         for s in range(1, n_sub):
-            _physics_step(p, step + s)
+            _physics_step(p, step + s, False)
             _step_actuators(p)
         step += n_sub
         counters[STEP] = step
@@ -371,7 +422,10 @@ def _run_block(k, k_stop, interval, plant_table, controller_table, master_table)
         if p.warnings.sum() > warning_count:
             return k, WARNING
         if step >= counters[NEXT_SAMPLE] or step >= n_steps - 1:
-            return k, SAMPLE
+            counters[NEXT_SAMPLE] = step + sample_steps
+            _keep_sample(p, step)
+            if counters[FILL] == p.closure_block.shape[0] or step >= n_steps - 1:
+                return k, SAMPLES_FULL
     return k, BLOCK_DONE
 
 
@@ -400,19 +454,22 @@ class CompiledExchanges:
     its parts allow it). ``drive`` runs exchanges 0 .. n-1; ``cosim.loop.drive`` runs the
     last one (``Master.exchange``) after it."""
 
-    def __init__(self, master: Master, mj_step: int):
+    def __init__(self, master: Master, addresses: list[int]):
         self.master = master
         plant, controller = master.plant, master.controller
         self.plant, self.controller = plant, controller
         self._pid, self._outer = controller.pid, controller.outer
-        self.counters = np.zeros(4, dtype=np.int64)
-        self._ints = np.zeros(8, dtype=np.int64)
+        self._addresses = addresses  # mj_step, opt.disableflags, the efc_pos field
+        self.counters = np.zeros(6, dtype=np.int64)
+        self._ints = np.zeros(11, dtype=np.int64)
         self._pid_state = np.zeros((4, self._pid.channels))
         self._master_arrays = MasterArrays(
-            master.record.measurements, master._outputs, master.meas_idx.astype(np.int64)
+            master.record.measurements,
+            master._outputs,
+            master.meas_idx.astype(np.int64),
+            master.bounds,
         )
-        self._master = _table(self._master_arrays)
-        self._mj_step = mj_step
+        self._master = _table(self._master_arrays, MASTER_KINDS)
 
     def _load(self) -> None:
         """The kernel's arrays from the parts as ``Master.reset`` left them."""
@@ -424,13 +481,21 @@ class CompiledExchanges:
             pid._prepare(master.interval)
         names, ratios = plant.measurement_names, plant._ratios
         rows, signs = _sparse_rows(plant._weights)
+        closure = plant._closure_rows
         self._ints[:] = (
             plant._n_steps, master.n_sub, plant._sample_steps, plant.warning_count,
             len(plant.command_names), act._nonlinear, act.n_sub, plant._pose_stride,
+            model.opt.disableflags, closure.start, closure.stop,
         )  # fmt: skip
-        self.counters[:] = plant.step_index, plant._next_sample, plant._n_poses, plant._pose_wait
+        self.counters[:] = (
+            plant.step_index, plant._next_sample, plant._block_fill, plant._n_poses,
+            plant._pose_wait, master._checked,
+        )  # fmt: skip
+        mj_step, flags, efc_pos = self._addresses
         self._plant_arrays = PlantArrays(
-            addresses=np.array([self._mj_step, model._address, data._address], dtype=np.int64),
+            addresses=np.array(
+                [mj_step, model._address, data._address, flags, efc_pos], dtype=np.int64
+            ),
             counters=self.counters,
             ints=self._ints,
             sensordata=data.sensordata,
@@ -447,7 +512,7 @@ class CompiledExchanges:
             force_index=plant._force_index.astype(np.int64),
             strut_per_wheel=plant._strut_per_wheel,
             pads=plant.rig.pad_heights,
-            mocap_pos=plant.data.mocap_pos,
+            mocap_pos=data.mocap_pos,
             ctrl=plant._ctrl,
             commands=plant._commands,
             velocity=plant._velocity,
@@ -460,6 +525,8 @@ class CompiledExchanges:
             quaternions=plant.pose_quaternions,
             xpos=data.xpos,
             xquat=data.xquat,
+            closure_block=plant._closure_block,
+            block_steps=plant._block_steps,
         )
         bounce, bounce_geometry = _surface_arrays(outer.bounce)
         pitch, pitch_geometry = _surface_arrays(outer.pitch)
@@ -480,13 +547,21 @@ class CompiledExchanges:
             np.array(pid_coefficients, dtype=float),
             *self._pid_state,
         )
-        self._plant = _table(self._plant_arrays)
-        self._controller = _table(self._controller_arrays)
+        self._plant = _table(self._plant_arrays, PLANT_KINDS)
+        self._controller = _table(self._controller_arrays, CONTROLLER_KINDS)
+
+    def _sync(self) -> None:
+        """The shared counters into the plant and the master (before Python checks)."""
+        counters, plant = self.counters, self.plant
+        plant.step_index = int(counters[STEP])
+        plant._next_sample = int(counters[NEXT_SAMPLE])
+        plant._block_fill = int(counters[FILL])
+        self.master._checked = int(counters[CHECKED])
 
     def _store(self) -> None:
         """The kernel's state back into the parts, so that ``Master.exchange`` goes on from it."""
         plant, pid, counters, master = self.plant, self._pid, self.counters, self.master
-        plant.step_index = int(counters[STEP])
+        self._sync()
         plant._n_poses, plant._pose_wait = int(counters[N_POSES]), int(counters[POSE_WAIT])
         plant._fresh = False
         pid.integral, pid.derivative, pid.lagged, pid._previous_error = (
@@ -498,9 +573,8 @@ class CompiledExchanges:
             self._outer.monitor[:] = monitor[: len(self._outer.monitor)]
 
     def drive(self, progress=None) -> None:
-        """Exchanges 0 .. ``n_exchanges - 1`` from the reset parts, with the checks and the
-        progress calls of ``cosim.loop.drive`` between blocks, in the reference's order: the
-        bounds check of an exchange before the warning check and the sample of its interval."""
+        """Exchanges 0 .. ``n_exchanges - 1`` from the reset parts, raising where the
+        reference raises and calling ``progress`` where it does."""
         master, plant, rec, counters = self.master, self.plant, self.master.record, self.counters
         n, interval = master.n_exchanges, master.interval
         self._load()
@@ -510,31 +584,29 @@ class CompiledExchanges:
             while k < n:
                 master.k = k
                 next_progress = -(-k // PROGRESS_EVERY) * PROGRESS_EVERY
-                k_stop = min(n, master._checked + BOUNDS_BLOCK, next_progress + 1)
-                k, why = _run_block(k, k_stop, interval, *tables)
+                k, why = _run_block(k, min(n, next_progress + 1), interval, *tables)
                 rec.n = k
-                plant.step_index = int(counters[STEP])
-                if why == NON_FINITE:
+                if why != BLOCK_DONE:
+                    self._sync()
+                if why == OUT_OF_BOUNDS:
                     master.k = k
                     master._check_bounds(k)
-                last = k - 1
-                if last - master._checked >= BOUNDS_BLOCK - 1:
-                    master._check_bounds(last)
+                    raise RuntimeError(f"the kernel's bounds check and the master's differ at {k}")
                 if why == WARNING:
                     plant._check_warnings()
-                if why == SAMPLE:
-                    plant._sample_if_due()
-                    counters[NEXT_SAMPLE] = plant._next_sample
-                if progress is not None and last % PROGRESS_EVERY == 0:
-                    progress(last / n)
+                if why == SAMPLES_FULL:
+                    plant._check_samples()
+                    counters[FILL] = 0
+                if progress is not None and (k - 1) % PROGRESS_EVERY == 0:
+                    progress((k - 1) / n)
             master.k = n
         finally:
             self._store()
 
 
 def for_master(master: Master) -> CompiledExchanges | None:
-    """The compiled exchanges of ``master``, None where its parts have no compiled form
-    (module docstring)."""
+    """The compiled exchanges of ``master``, None where its parts have no compiled form or
+    MuJoCo's fields are not found (module docstring)."""
     plant, controller = master.plant, master.controller
     eligible = (
         isinstance(plant, MultibodyPlant)
@@ -549,9 +621,13 @@ def for_master(master: Master) -> CompiledExchanges | None:
         and master.delay == 0
         and master.noise is None
         and not master._scatter
-        and master.n_sub >= 1
     )
     if not eligible:
         return None
-    mj_step = _mj_step_address()
-    return None if mj_step is None else CompiledExchanges(master, mj_step)
+    efc_pos = mujoco_fields.efc_pos_field_offset(plant.model)
+    addresses = [
+        _mj_step_address(),
+        mujoco_fields.disableflags_address(plant.model),
+        None if efc_pos is None else plant.data._address + efc_pos,
+    ]
+    return None if None in addresses else CompiledExchanges(master, addresses)

@@ -125,3 +125,36 @@ def test_a_run_uses_the_compiled_exchanges_where_it_can(monkeypatch):
     monkeypatch.setattr(compiled_exchange.CompiledExchanges, "drive", spy)
     record = run.execute(_sim(seconds=0.05))
     assert len(used) == 1 and record.status == "ok" and record.n == 51
+
+
+@pytest.mark.parametrize(
+    "views, kinds, arrays",
+    [
+        ("_plant_views", "PLANT_KINDS", "_plant_arrays"),
+        ("_controller_views", "CONTROLLER_KINDS", "_controller_arrays"),
+        ("_master_views", "MASTER_KINDS", "_master_arrays"),
+    ],
+)
+def test_the_kernel_sees_the_parts_own_arrays(views, kinds, arrays):
+    """Each view the kernel rebuilds from a table is the part's array itself: same memory,
+    same shape, same values."""
+    sim = _sim(seconds=0.05)
+    sim.plant.capture_poses(8, stride=3)
+    fast = compiled_exchange.for_master(run.master(sim))
+    fast._load()
+    given = getattr(fast, arrays)
+    table = compiled_exchange._table(given, getattr(compiled_exchange, kinds))
+    seen = getattr(compiled_exchange, views)(table)
+    assert seen._fields == given._fields
+    for name, theirs, ours in zip(given._fields, given, seen, strict=True):
+        assert ours.shape == theirs.shape and ours.dtype == theirs.dtype, name
+        assert ours.ctypes.data == theirs.ctypes.data and ours.strides == theirs.strides, name
+        np.testing.assert_array_equal(ours, theirs, err_msg=name)
+
+
+def test_a_table_refuses_an_array_the_kernel_would_misread():
+    arrays = compiled_exchange.MasterArrays(
+        np.zeros((3, 2)), np.zeros((3, 2)), np.zeros(2, dtype=np.int32), np.zeros(2)
+    )
+    with pytest.raises(ValueError, match="seen_index"):
+        compiled_exchange._table(arrays, compiled_exchange.MASTER_KINDS)

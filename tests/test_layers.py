@@ -115,7 +115,8 @@ LAYERS = {
         "cosim.road_builder", "cosim.comfort", "cosim.outputs", "cosim.recording",
     ),
     "models": (
-        "cosim.twin", "cosim.mjcf", "cosim.vehicle", "cosim.air_spring", "cosim.actuators",
+        "cosim.twin", "cosim.mjcf", "cosim.mujoco_fields", "cosim.vehicle", "cosim.air_spring",
+        "cosim.actuators",
         "cosim.metrics", "cosim.analysis.modes", "cosim.analysis.linearization",
     ),
     "plants": ("cosim.plants",),

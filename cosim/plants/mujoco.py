@@ -88,7 +88,7 @@ class MujocoPlant:
         self.step_index = 0
         self._closure_max = 0.0
         self._closure_block = np.zeros((CHECK_BLOCK, 0))  # the multibody car sets its width
-        self._block_steps = [0] * CHECK_BLOCK
+        self._block_steps = np.zeros(CHECK_BLOCK, dtype=np.int64)  # each sample's step
         self._block_fill = 0
         self._sample_steps = max(1, round(CLOSURE_SAMPLE_S / self.dt))
         self._next_sample = 0
@@ -252,10 +252,6 @@ class MujocoPlant:
     def _end_interval(self) -> None:
         """The divergence checks after an interval (module docstring)."""
         self._check_warnings()
-        self._sample_if_due()
-
-    def _sample_if_due(self) -> None:
-        """Sample the constraint residuals if a sample is due at ``step_index``."""
         if self.step_index >= self._next_sample or self.step_index >= self._n_steps - 1:
             self._next_sample = self.step_index + self._sample_steps
             self._sample_constraints(False)

@@ -462,16 +462,19 @@ class MultibodyPlant(MujocoPlant):
     def _sample_constraints(self, flush: bool) -> None:
         """Copy the last step's closure residuals (``efc_pos`` rows ``_closure_rows``) into a
         block of ``CHECK_BLOCK`` samples; once the block is full, at the last physics step or
-        when ``flush``, check the block (its largest residual against ``CLOSURE_LIMIT_M``,
-        reported at the time of the first sample over it) and the tire penetration now."""
+        when ``flush``, check it (``_check_samples``)."""
         j = self._block_fill
         self._closure_block[j] = self.data.efc_pos[self._closure_rows]
         self._block_steps[j] = self.step_index
-        j += 1
-        if not (flush or j == CHECK_BLOCK or self.step_index >= self._n_steps - 1):
-            self._block_fill = j
-            return
-        self._block_fill = 0
+        self._block_fill = j + 1
+        if flush or self._block_fill == CHECK_BLOCK or self.step_index >= self._n_steps - 1:
+            self._check_samples()
+
+    def _check_samples(self) -> None:
+        """Check the block of samples (its largest residual against ``CLOSURE_LIMIT_M``,
+        reported at the time of the first sample over it) and the tire penetration now; empty
+        the block."""
+        j, self._block_fill = self._block_fill, 0
         block = np.abs(self._closure_block[:j])
         largest = float(block.max())
         self._closure_max = max(self._closure_max, largest)
@@ -479,7 +482,7 @@ class MultibodyPlant(MujocoPlant):
             worst = block.max(axis=1)
             i = int(np.argmax(~(worst <= CLOSURE_LIMIT_M)))
             raise SimulationDiverged(
-                self._block_steps[i] * self.dt,
+                int(self._block_steps[i]) * self.dt,
                 f"loop-closure violation {worst[i] * 1e3:.2f} mm",
             )
         penetration = self._penetration()
