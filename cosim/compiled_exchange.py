@@ -45,6 +45,7 @@ cache sees changes to this file only, not to the kernels it calls in ``cosim.act
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 import sys
 from pathlib import Path
@@ -80,6 +81,7 @@ PROGRESS_EVERY = 256
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
+@functools.cache
 def _mj_step_address() -> int | None:
     """The address of MuJoCo's C ``mj_step`` in the library the bindings load, None if the
     library is not found beside them."""
@@ -470,6 +472,9 @@ class CompiledExchanges:
             master.bounds,
         )
         self._master = _table(self._master_arrays, MASTER_KINDS)
+        # compile the loop (or load it from numba's cache) now, not inside the timed loop
+        self._load()
+        _run_block(0, 0, master.interval, self._plant, self._controller, self._master)
 
     def _load(self) -> None:
         """The kernel's arrays from the parts as ``Master.reset`` left them."""

@@ -158,3 +158,28 @@ def test_a_table_refuses_an_array_the_kernel_would_misread():
     )
     with pytest.raises(ValueError, match="seen_index"):
         compiled_exchange._table(arrays, compiled_exchange.MASTER_KINDS)
+
+
+def test_the_compiled_controller_is_the_python_one_to_the_bit():
+    """``_controller_step`` against ``ForceTrackingLoop.step`` (around ``TwoLoopFuzzy``) over
+    random measurements that also leave the fuzzy universes (the surfaces' clipped edges) and
+    saturate the valves, the state carried across steps."""
+    sim = _sim(seconds=0.05)
+    master = run.master(sim)
+    fast = compiled_exchange.for_master(master)
+    master.reset()
+    fast._load()
+    controller, rng = sim.controller, np.random.default_rng(7)
+    scale = np.array([0.3, 6.0, 0.3, 6.0] + [3000.0] * 4 + [0.5] * 4)  # beyond the universes
+    n_commands = len(controller.commands)
+    out = np.zeros(n_commands + len(controller.monitor_names))
+    for _ in range(400):
+        y = rng.normal(0.0, 1.0, len(scale)) * scale
+        expected = controller.step(0.0, y.tolist(), master.interval)
+        expected_monitor = list(controller.monitor)
+        compiled_exchange._controller_step(
+            y, master.interval, fast._controller_arrays, out[:n_commands], out[n_commands:]
+        )
+        assert out[:n_commands].tolist() == expected
+        assert out[n_commands:].tolist() == expected_monitor
+    assert np.any(np.abs(out[:n_commands]) == controller.pid.output_limit)
