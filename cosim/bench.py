@@ -53,6 +53,12 @@ COSIM_CASES = (
     ("multibody, passive", "multibody-passive-iso-c-50kmh", [], False),
     ("multibody, fuzzy + PID + hydraulic", "multibody-fuzzy-iso-c-50kmh", [], False),
     ("multibody, fuzzy + PID + hydraulic, plain exchange", "multibody-fuzzy-iso-c-50kmh", [], True),
+    (
+        "multibody, fuzzy + PID + hydraulic, Magic Formula tires",
+        "multibody-fuzzy-iso-c-50kmh",
+        ["vehicle.params=multibody_road"],
+        False,
+    ),
     ("multibody, LQR", "multibody-passive-iso-c-50kmh", ["controller.type=lqr"], False),
 )
 

@@ -14,8 +14,9 @@ the progress callback, and for the last exchange (``Master.exchange``).
 
 Parts with a compiled form (``for_master`` returns None for any other combination):
 
-- plant: ``MultibodyPlant`` on the four-post rig with the contact tires (no Magic Formula tire,
-  no body loaders), measuring on the step it integrates (``step_first``);
+- plant: ``MultibodyPlant`` on the four-post rig (no body loaders) with the contact tires or the
+  Magic Formula tires (their force element runs inside ``mj_step``; their relaxed slips are
+  stepped by ``tire_force.relax``), measuring on the step it integrates (``step_first``);
 - actuators: the hydraulic bank (``HydraulicActuator``, linear or nonlinear), stepped by its own
   compiled kernels (``cosim.actuators``);
 - controller: the PID force-tracking loop (``ForceTrackingLoop``) around the two-loop fuzzy
@@ -37,9 +38,10 @@ A MuJoCo *error* (not a warning) inside the compiled loop would end the process 
 raising; MuJoCo raises none for this car's fixed-size model.
 
 Compiling the loop takes about 15 s, so numba caches it beside this module (``__pycache__``). Its
-cache sees changes to this file only, not to the kernels it calls in ``cosim.actuators`` and
-``cosim.vehicle.strut``: after changing those, delete ``cosim/__pycache__/compiled_exchange*``
-(the tests here, which compare with the reference, fail until then).
+cache sees changes to this file only, not to the kernels it calls in ``cosim.actuators``,
+``cosim.vehicle.strut`` and ``cosim.vehicle.tire_force``: after changing those, delete
+``cosim/__pycache__/compiled_exchange*`` (the tests here, which compare with the reference, fail
+until then).
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ from cosim import mujoco_fields
 from cosim.actuators import HydraulicActuator, _linear_bank_step, _nonlinear_bank_step
 from cosim.loop import BOUNDS_BLOCK, Master
 from cosim.plants.multibody import MultibodyPlant
+from cosim.vehicle import tire_force
 from cosim.vehicle.passive_callbacks import (
     call_model_data,
     double_pointer,
@@ -68,14 +71,15 @@ from cosim.vehicle.passive_callbacks import (
     int64_pointer,
 )
 from cosim.vehicle.strut import _forces_to_wheel
+from cosim.vehicle.tire_force import relax
 
 #: why ``_run_block`` returned: it reached ``k_stop``; the master's bounds check failed (or a
 #: measurement is not finite); a new MuJoCo warning; a full block of closure samples to check
 BLOCK_DONE, OUT_OF_BOUNDS, WARNING, SAMPLES_FULL = 0, 1, 2, 3
 #: ``counters`` entries, the state the kernel and Python share: the plant's step index, its
 #: next closure-sample step, samples in its block, poses kept, exchanges to the next pose, the
-#: master's first unchecked row
-STEP, NEXT_SAMPLE, FILL, N_POSES, POSE_WAIT, CHECKED = range(6)
+#: master's first unchecked row, whether the tires' slips have inputs to relax with
+STEP, NEXT_SAMPLE, FILL, N_POSES, POSE_WAIT, CHECKED, TIRES_VALID = range(7)
 #: the progress callback is called after every exchange k with k % PROGRESS_EVERY == 0
 PROGRESS_EVERY = 256
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
@@ -119,7 +123,8 @@ class PlantArrays(NamedTuple):
     addresses: np.ndarray
     counters: np.ndarray  # STEP, ... (module constants), shared with Python
     #: physics steps, interval steps, closure-sample period, warnings so far, commands,
-    #: nonlinear bank, its sub-steps, pose stride, disable flags, closure rows start, stop
+    #: nonlinear bank, its sub-steps, pose stride, disable flags, closure rows start, stop,
+    #: Magic Formula tires, their held vertical force's column
     ints: np.ndarray
     sensordata: np.ndarray
     rows: np.ndarray  # per measurement: its (at most two) sensordata indices, -1 none
@@ -146,6 +151,16 @@ class PlantArrays(NamedTuple):
     xquat: np.ndarray
     closure_block: np.ndarray  # the plant's block of closure samples and their steps
     block_steps: np.ndarray
+    #: the Magic Formula tires (no rows with the contact tire): the rig's road and its rate
+    #: per physics step and corner, the tires' road, relaxed slips and held values
+    #: (``tire_force.MagicFormulaTires``), their static loads and measurement indices
+    road: np.ndarray
+    road_rate: np.ndarray
+    tire_road: np.ndarray
+    slips: np.ndarray
+    held: np.ndarray
+    static_loads: np.ndarray
+    tire_load_index: np.ndarray
 
 
 class MasterArrays(NamedTuple):
@@ -158,7 +173,8 @@ class MasterArrays(NamedTuple):
 #: each field's view in the kernel (``_views``): f/i/w float64/int64/int32, and its dimensions
 PLANT_KINDS = (
     "i1", "i1", "i1", "f1", "i2", "f2", "f1", "f1", "i1", "f2", "f1", "i1", "i1", "f1", "f2",
-    "f2", "f1", "f1", "f1", "f2", "f1", "w1", "f3", "f3", "f2", "f2", "f2", "i1",
+    "f2", "f1", "f1", "f1", "f2", "f1", "w1", "f3", "f3", "f2", "f2", "f2", "i1", "f2", "f2",
+    "f2", "f2", "f2", "f1", "i1",
 )  # fmt: skip
 CONTROLLER_KINDS = ("f1", "f1", "f1", "f1", "f1", "i1", "i2", "f1", "f1", "f1", "f1", "f1", "f1")
 MASTER_KINDS = ("f2", "f2", "i1", "f1")
@@ -178,7 +194,7 @@ def _table(arrays: NamedTuple, kinds: tuple[str, ...]) -> np.ndarray:
         if array.dtype != dtype or array.ndim != ndim or not contiguous:
             raise ValueError(f"{name}: {array.dtype} {array.shape}, the kernel views {kind}")
         shape = [*array.shape, 1, 1][:3]
-        stride = array.strides[0] // array.itemsize if ndim == 1 else 0
+        stride = max(array.strides[0] // array.itemsize, 1) if ndim == 1 else 0  # empty: 0
         rows.append([array.ctypes.data, *shape, stride])
     return np.array(rows, dtype=np.int64)
 
@@ -220,7 +236,8 @@ def _plant_views(t):
         _i1(t, 0), _i1(t, 1), _i1(t, 2), _f1(t, 3), _i2(t, 4), _f2(t, 5), _f1(t, 6), _f1(t, 7),
         _i1(t, 8), _f2(t, 9), _f1(t, 10), _i1(t, 11), _i1(t, 12), _f1(t, 13), _f2(t, 14),
         _f2(t, 15), _f1(t, 16), _f1(t, 17), _f1(t, 18), _f2(t, 19), _f1(t, 20), _w1(t, 21),
-        _f3(t, 22), _f3(t, 23), _f2(t, 24), _f2(t, 25), _f2(t, 26), _i1(t, 27),
+        _f3(t, 22), _f3(t, 23), _f2(t, 24), _f2(t, 25), _f2(t, 26), _i1(t, 27), _f2(t, 28),
+        _f2(t, 29), _f2(t, 30), _f2(t, 31), _f2(t, 32), _f1(t, 33), _i1(t, 34),
     )  # fmt: skip
 
 
@@ -326,6 +343,8 @@ def _measure(p, out):
     r20 = -1.0 if r20 < -1.0 else 1.0 if r20 > 1.0 else r20
     out[p.indices[1]] = -math.asin(r20) - p.angles[0]
     out[p.indices[2]] = math.atan2(r21, r22) - p.angles[1]
+    for i in range(p.tire_load_index.shape[0]):
+        out[p.tire_load_index[i]] = p.held[i, p.ints[12]] - p.static_loads[i]
     axis = p.ratio_axis
     _forces_to_wheel(
         p.ratio_tables, axis[0], axis[1], int(axis[2]), out, p.travel_index, p.force_index,
@@ -343,11 +362,19 @@ def _step_actuators(p):
 
 
 @numba.njit(cache=True)
-def _physics_step(p, step, sensors):
-    """Physics step ``step``'s inputs (pads, actuator forces) and its ``mj_step``, with or
-    without the sensors."""
+def _physics_step(p, step, sensors, dt):
+    """Physics step ``step``'s inputs (pads, the Magic Formula tires' road and their slips
+    relaxed over the last step ``dt``, actuator forces) and its ``mj_step``, with or without
+    the sensors."""
     for c in range(p.pads.shape[1]):
         p.mocap_pos[c, 2] = p.pads[step, c]
+    if p.ints[11]:
+        for c in range(p.tire_road.shape[0]):
+            p.tire_road[c, 0] = p.road[step, c]
+            p.tire_road[c, 1] = p.road_rate[step, c]
+        if p.counters[TIRES_VALID]:
+            relax(p.slips, p.held, dt)
+        p.counters[TIRES_VALID] = 1
     for c in range(p.ctrl.shape[0]):
         p.ctrl[c] = p.state[0, c]
     flags = numba.carray(int32_pointer(p.addresses[3]), (1,))
@@ -379,7 +406,7 @@ def _keep_sample(p, step):
 
 
 @numba.njit(cache=True, nogil=True)
-def _run_block(k, k_stop, interval, plant_table, controller_table, master_table):
+def _run_block(k, k_stop, interval, dt, plant_table, controller_table, master_table):
     """Exchanges ``k`` .. at most ``k_stop - 1``, each as ``Master.exchange`` on the parts of
     the module docstring, then the end of its interval as ``MujocoPlant._end_interval``.
     Returns the next exchange and why it returned; after ``OUT_OF_BOUNDS`` the returned
@@ -393,7 +420,7 @@ def _run_block(k, k_stop, interval, plant_table, controller_table, master_table)
     seen = np.empty(m.seen_index.shape[0])
     while k < k_stop:
         step = counters[STEP]
-        _physics_step(p, min(step, n_steps - 1), True)  # the measurement's step (step_first)
+        _physics_step(p, min(step, n_steps - 1), True, dt)  # the measurement's (step_first)
         row = m.measurements[k]
         _measure(p, row)
         if counters[N_POSES] < p.poses.shape[0]:
@@ -416,7 +443,7 @@ def _run_block(k, k_stop, interval, plant_table, controller_table, master_table)
         p.commands[:] = out[:n_commands]
         _step_actuators(p)  # the interval's first step is the measurement's
         for s in range(1, n_sub):
-            _physics_step(p, step + s, False)
+            _physics_step(p, step + s, False, dt)
             _step_actuators(p)
         step += n_sub
         counters[STEP] = step
@@ -462,8 +489,8 @@ class CompiledExchanges:
         self.plant, self.controller = plant, controller
         self._pid, self._outer = controller.pid, controller.outer
         self._addresses = addresses  # mj_step, opt.disableflags, the efc_pos field
-        self.counters = np.zeros(6, dtype=np.int64)
-        self._ints = np.zeros(11, dtype=np.int64)
+        self.counters = np.zeros(7, dtype=np.int64)
+        self._ints = np.zeros(13, dtype=np.int64)
         self._pid_state = np.zeros((4, self._pid.channels))
         self._master_arrays = MasterArrays(
             master.record.measurements,
@@ -474,7 +501,7 @@ class CompiledExchanges:
         self._master = _table(self._master_arrays, MASTER_KINDS)
         # compile the loop (or load it from numba's cache) now, not inside the timed loop
         self._load()
-        _run_block(0, 0, master.interval, self._plant, self._controller, self._master)
+        _run_block(0, 0, master.interval, plant.dt, self._plant, self._controller, self._master)
 
     def _load(self) -> None:
         """The kernel's arrays from the parts as ``Master.reset`` left them."""
@@ -486,15 +513,16 @@ class CompiledExchanges:
             pid._prepare(master.interval)
         names, ratios = plant.measurement_names, plant._ratios
         rows, signs = _sparse_rows(plant._weights)
-        closure = plant._closure_rows
+        closure, tires, rig = plant._closure_rows, plant.tires, plant.rig
         self._ints[:] = (
             plant._n_steps, master.n_sub, plant._sample_steps, plant.warning_count,
             len(plant.command_names), act._nonlinear, act.n_sub, plant._pose_stride,
-            model.opt.disableflags, closure.start, closure.stop,
+            model.opt.disableflags, closure.start, closure.stop, tires is not None,
+            tire_force.HELD.index("fz"),
         )  # fmt: skip
         self.counters[:] = (
             plant.step_index, plant._next_sample, plant._block_fill, plant._n_poses,
-            plant._pose_wait, master._checked,
+            plant._pose_wait, master._checked, tires is not None and tires._valid,
         )  # fmt: skip
         mj_step, flags, efc_pos = self._addresses
         self._plant_arrays = PlantArrays(
@@ -532,6 +560,15 @@ class CompiledExchanges:
             xquat=data.xquat,
             closure_block=plant._closure_block,
             block_steps=plant._block_steps,
+            road=rig._road if tires is not None else np.zeros((0, 0)),
+            road_rate=rig._road_rate if tires is not None else np.zeros((0, 0)),
+            tire_road=tires.road if tires is not None else np.zeros((0, 0)),
+            slips=tires.slips if tires is not None else np.zeros((0, 0)),
+            held=tires.held if tires is not None else np.zeros((0, 0)),
+            static_loads=plant._static_loads if tires is not None else np.zeros(0),
+            tire_load_index=np.array(
+                plant._tire_load_index if tires is not None else [], dtype=np.int64
+            ),
         )
         bounce, bounce_geometry = _surface_arrays(outer.bounce)
         pitch, pitch_geometry = _surface_arrays(outer.pitch)
@@ -569,6 +606,8 @@ class CompiledExchanges:
         self._sync()
         plant._n_poses, plant._pose_wait = int(counters[N_POSES]), int(counters[POSE_WAIT])
         plant._fresh = False
+        if plant.tires is not None:
+            plant.tires._valid = bool(counters[TIRES_VALID])
         pid.integral, pid.derivative, pid.lagged, pid._previous_error = (
             state.tolist() for state in self._pid_state
         )
@@ -581,7 +620,7 @@ class CompiledExchanges:
         """Exchanges 0 .. ``n_exchanges - 1`` from the reset parts, raising where the
         reference raises and calling ``progress`` where it does."""
         master, plant, rec, counters = self.master, self.plant, self.master.record, self.counters
-        n, interval = master.n_exchanges, master.interval
+        n, interval, dt = master.n_exchanges, master.interval, plant.dt
         self._load()
         tables = self._plant, self._controller, self._master
         k = 0
@@ -589,7 +628,7 @@ class CompiledExchanges:
             while k < n:
                 master.k = k
                 next_progress = -(-k // PROGRESS_EVERY) * PROGRESS_EVERY
-                k, why = _run_block(k, min(n, next_progress + 1), interval, *tables)
+                k, why = _run_block(k, min(n, next_progress + 1), interval, dt, *tables)
                 rec.n = k
                 if why != BLOCK_DONE:
                     self._sync()
@@ -616,7 +655,6 @@ def for_master(master: Master) -> CompiledExchanges | None:
     eligible = (
         isinstance(plant, MultibodyPlant)
         and plant.rig is not None
-        and plant.tires is None
         and not plant.rig.loaders
         and plant.step_first
         and isinstance(plant.actuator, HydraulicActuator)

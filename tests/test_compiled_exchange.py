@@ -67,8 +67,13 @@ def _assert_same(fast: dict, plain: dict, state: bool = True) -> None:
 
 @pytest.mark.parametrize(
     "overrides",
-    [(), ("actuator.model=nonlinear",), ("road.class=D", "drive.speed_kmh=90")],
-    ids=["flagship", "nonlinear-hydraulic", "class-D-90kmh"],
+    [
+        (),
+        ("actuator.model=nonlinear",),
+        ("road.class=D", "drive.speed_kmh=90"),
+        ("vehicle.params=multibody_road",),
+    ],
+    ids=["flagship", "nonlinear-hydraulic", "class-D-90kmh", "magic-formula-tires"],
 )
 def test_records_equal_the_plain_exchange_to_the_bit(overrides):
     fast, plain = _both(_sim(overrides=overrides), progress=True)
@@ -102,12 +107,11 @@ def test_a_divergence_is_reported_as_by_the_plain_exchange(seconds, tmp_path, mo
     "name, overrides",
     [
         (FLAGSHIP, ("sim.delay_intervals=1",)),
-        (FLAGSHIP, ("vehicle.params=multibody_road",)),
         (FLAGSHIP, ("controller.type=lqr",)),
         ("multibody-passive-iso-c-50kmh", ()),
         ("half-fuzzy-hydraulic-iso-c-50kmh", ()),
     ],
-    ids=["delay", "magic-formula-tire", "lqr", "passive", "lumped-half-car"],
+    ids=["delay", "lqr", "passive", "lumped-half-car"],
 )
 def test_parts_without_a_compiled_form_run_the_plain_exchange(name, overrides):
     sim = _sim(name, overrides, seconds=0.05)
@@ -148,7 +152,8 @@ def test_the_kernel_sees_the_parts_own_arrays(views, kinds, arrays):
     assert seen._fields == given._fields
     for name, theirs, ours in zip(given._fields, given, seen, strict=True):
         assert ours.shape == theirs.shape and ours.dtype == theirs.dtype, name
-        assert ours.ctypes.data == theirs.ctypes.data and ours.strides == theirs.strides, name
+        assert ours.ctypes.data == theirs.ctypes.data, name
+        assert ours.strides == theirs.strides or theirs.size == 0, name
         np.testing.assert_array_equal(ours, theirs, err_msg=name)
 
 
