@@ -20,7 +20,8 @@
 - a controller FMU: one exchange with the sky-hook as an FMI 2.0 and an FMI 3.0 co-simulation
   FMU (``controllers.fmu``) against the built-in sky-hook (quarter car, per exchange).
 
-Per-step timings are the best of ``COSIM_REPEATS`` (co-simulation vs bare) or ``REPEATS`` runs,
+Per-step timings are the best of ``COSIM_REPEATS`` runs of ``COSIM_SECONDS`` (co-simulation vs
+bare) or of ``REPEATS`` runs,
 the two sides of a ratio alternated, so that a burst of background load inflates neither side
 alone. ``cosim bench [--out FILE]`` prints a
 table and writes ``bench.json``. Nothing here asserts a time.
@@ -44,7 +45,11 @@ from cosim.batch import bench_batch
 from cosim.loop import drive
 
 REPEATS = 3
-COSIM_REPEATS = 5  # the per-step ratios: short runs, so more of them
+#: the co-simulation vs bare ratios: each side the best of this many alternated runs of
+#: ``COSIM_SECONDS`` (the speed of a shared machine drifts over seconds; many short runs let
+#: both sides meet its fastest phase)
+COSIM_REPEATS = 15
+COSIM_SECONDS = 0.5
 
 #: (label, built-in scenario, overrides, plain) of the co-simulation cases; ``plain``: the
 #: master's Python exchange throughout, not the compiled one (``cosim.compiled_exchange``)
@@ -371,7 +376,8 @@ def bench(seconds: float = 2.0) -> dict:
         "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, "
         f"python {platform.python_version()}, mujoco {mujoco.__version__}",
         "seconds_per_case": seconds,
-        "cosim_vs_bare_mj_step": cosim_vs_bare(seconds),
+        "cosim_vs_bare_seconds_per_run": COSIM_SECONDS,
+        "cosim_vs_bare_mj_step": cosim_vs_bare(COSIM_SECONDS),
         "road_vs_rig": road_vs_rig(seconds),
         "recording": recording_overhead(),
         "live": live_overhead(),

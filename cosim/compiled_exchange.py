@@ -504,7 +504,7 @@ class CompiledExchanges:
         _run_block(0, 0, master.interval, plant.dt, self._plant, self._controller, self._master)
 
     def _load(self) -> None:
-        """The kernel's arrays from the parts as ``Master.reset`` left them."""
+        """The kernel's arrays and tables from the parts, then their state (``_load_state``)."""
         master, plant, pid, outer = self.master, self.plant, self._pid, self._outer
         model, data, act, controller = plant.model, plant.data, plant.actuator, self.controller
         if act._dt != plant.dt:
@@ -519,10 +519,6 @@ class CompiledExchanges:
             len(plant.command_names), act._nonlinear, act.n_sub, plant._pose_stride,
             model.opt.disableflags, closure.start, closure.stop, tires is not None,
             tire_force.HELD.index("fz"),
-        )  # fmt: skip
-        self.counters[:] = (
-            plant.step_index, plant._next_sample, plant._block_fill, plant._n_poses,
-            plant._pose_wait, master._checked, tires is not None and tires._valid,
         )  # fmt: skip
         mj_step, flags, efc_pos = self._addresses
         self._plant_arrays = PlantArrays(
@@ -576,7 +572,6 @@ class CompiledExchanges:
         gains += [outer.a, outer.b, outer._per_corner, controller._feedforward]
         pid_coefficients = [pid._keep, pid._gain, pid.kp, pid.ki, pid._tracking_gain]
         pid_coefficients += [pid._a, pid._lead, pid._back, pid.output_limit]
-        self._pid_state[:] = pid.integral, pid.derivative, pid.lagged, pid._previous_error
         self._controller_arrays = ControllerArrays(
             bounce,
             bounce_geometry,
@@ -591,6 +586,17 @@ class CompiledExchanges:
         )
         self._plant = _table(self._plant_arrays, PLANT_KINDS)
         self._controller = _table(self._controller_arrays, CONTROLLER_KINDS)
+        self._load_state()
+
+    def _load_state(self) -> None:
+        """The state of the parts (as ``Master.reset`` left them) into the kernel's arrays."""
+        plant, pid, tires = self.plant, self._pid, self.plant.tires
+        self._ints[3] = plant.warning_count
+        self.counters[:] = (
+            plant.step_index, plant._next_sample, plant._block_fill, plant._n_poses,
+            plant._pose_wait, self.master._checked, tires is not None and tires._valid,
+        )  # fmt: skip
+        self._pid_state[:] = pid.integral, pid.derivative, pid.lagged, pid._previous_error
 
     def _sync(self) -> None:
         """The shared counters into the plant and the master (before Python checks)."""
@@ -621,7 +627,10 @@ class CompiledExchanges:
         reference raises and calling ``progress`` where it does."""
         master, plant, rec, counters = self.master, self.plant, self.master.record, self.counters
         n, interval, dt = master.n_exchanges, master.interval, plant.dt
-        self._load()
+        if plant.pose_positions is self._plant_arrays.poses:  # the arrays of the tables
+            self._load_state()
+        else:  # ``capture_poses`` since
+            self._load()
         tables = self._plant, self._controller, self._master
         k = 0
         try:
