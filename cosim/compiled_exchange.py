@@ -61,7 +61,7 @@ from controllers.fuzzy import CompiledMamdani, TwoLoopFuzzy
 from controllers.pid import ForceTrackingLoop
 from cosim import mujoco_fields
 from cosim.actuators import HydraulicActuator, _linear_bank_step, _nonlinear_bank_step
-from cosim.loop import BOUNDS_BLOCK, Master
+from cosim.loop import BOUNDS_BLOCK, PROGRESS_EVERY, Master
 from cosim.plants.multibody import MultibodyPlant
 from cosim.vehicle import tire_force
 from cosim.vehicle.passive_callbacks import (
@@ -80,8 +80,6 @@ BLOCK_DONE, OUT_OF_BOUNDS, WARNING, SAMPLES_FULL = 0, 1, 2, 3
 #: next closure-sample step, samples in its block, poses kept, exchanges to the next pose, the
 #: master's first unchecked row, whether the tires' slips have inputs to relax with
 STEP, NEXT_SAMPLE, FILL, N_POSES, POSE_WAIT, CHECKED, TIRES_VALID = range(7)
-#: the progress callback is called after every exchange k with k % PROGRESS_EVERY == 0
-PROGRESS_EVERY = 256
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 

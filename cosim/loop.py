@@ -115,6 +115,8 @@ _CORNER_SUFFIXES = ("f", "r", "fl", "fr", "rl", "rr")
 _FINITE = 1e150
 #: exchanges whose measurements the master checks against their bounds at once
 BOUNDS_BLOCK = 16
+#: ``drive`` calls its progress callback after every exchange k with k % PROGRESS_EVERY == 0
+PROGRESS_EVERY = 256
 
 
 def physical_bounds(names: tuple[str, ...]) -> np.ndarray:
@@ -271,7 +273,7 @@ def drive(master: Master, progress=None, compiled=None) -> Record:
                 first = n_exchanges
             for k in range(first, n_exchanges + 1):
                 master.exchange(k)
-                if progress is not None and k % 256 == 0:
+                if progress is not None and k % PROGRESS_EVERY == 0:
                     progress(k / n_exchanges)
     except SimulationDiverged as exc:
         rec.diverged(exc, master.interval)
