@@ -4,6 +4,7 @@ of ``enveloping.effective_profile`` at the wheel centre, lower and longer than t
 point contact (the table absent, or ``model = "point"``) it jumps onto the cleat itself."""
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from cosim import run, scenario
 from cosim.errors import InputError
 from cosim.params import load_params
 from cosim.paths import params_dir
-from cosim.roads import CleatRoad
+from cosim.roads import CleatRoad, FadedRoad, SineRoad
 from cosim.vehicle import assembly, rig
 from cosim.vehicle.enveloping import TYPICAL_TANDEM as ENVELOPING
 from cosim.vehicle.enveloping import Enveloping, effective_profile
@@ -144,3 +145,44 @@ def test_cleat_road_shape():
     assert not road.slope(s).any()
     with pytest.raises(ValueError, match="length"):
         CleatRoad(HEIGHT, 0.0, START)
+
+
+@pytest.mark.parametrize("model", [None, "tandem"])
+def test_pad_placement_fast_path_is_the_reference(model):
+    """``RoadPads.place`` (compiled) puts the pads, their tilt and the tires' road where
+    ``place_reference`` (plain Python, the same arithmetic) puts them, on a sloped road with a
+    cleat, for wheel centres anywhere along it (beyond both ends of its grid too)."""
+    road = FadedRoad(SineRoad(0.01, 0.7), 1.0)
+    cleat = CleatRoad(HEIGHT, LENGTH, START)
+
+    class Both:  # a sloped road with the cleat on it
+        def height(self, s, track="left"):
+            return road.height(s, track) + cleat.height(s, track)
+
+        def slope(self, s, track="left"):
+            return road.slope(s, track)
+
+    envelopes = None
+    if model is not None:
+        envelopes = [Enveloping.from_table({**ENVELOPING, "model": model}, 0.3, 0.05)] * 4
+    centres = np.random.default_rng(7).uniform([-2.0, -1.0], [7.0, 1.0], size=(200, 2))
+    sides = {}
+    for place in ("place", "place_reference"):
+        data = SimpleNamespace(
+            xpos=np.zeros((6, 3)), mocap_pos=np.zeros((4, 3)), mocap_quat=np.zeros((4, 4))
+        )
+        tire_road = np.zeros((4, 3))
+        pads = rig.RoadPads(
+            data, Both(), [2, 3, 4, 5], ["left", "right", "left", "right"], half_z=0.05,
+            x0=-0.4, s_min=-1.0, s_max=6.0, max_step_m=0.01, dt=5e-4, envelopes=envelopes,
+            tire_road=tire_road,
+        )  # fmt: skip
+        got = []
+        for x, y in centres:
+            data.xpos[2:, 0] = x + np.array([0.0, 0.01, -2.6, -2.59])
+            data.xpos[2:, 1] = y
+            getattr(pads, place)(0.007, 0.3)
+            got.append(np.hstack([data.mocap_pos, data.mocap_quat, tire_road]).copy())
+        sides[place] = np.array(got)
+    assert np.ptp(sides["place"][:, :, 2]) > HEIGHT  # the pads rose onto the cleat
+    np.testing.assert_allclose(sides["place"], sides["place_reference"], rtol=1e-14, atol=1e-15)

@@ -33,6 +33,10 @@ data (no fitted footprint coefficients) and is held at its static value, since t
 road is computed once before the run; a real footprint, its side walls bulging, is somewhat
 longer.
 
+Fast path: ``RoadPads.place`` runs the pads' placement in one compiled kernel (``_place_pads``,
+numba) beside ``RoadPads.place_reference``, the same arithmetic in plain Python; the tests hold
+them to each other.
+
 A pad that rises more than half its half-thickness within one physics step can pass through its
 tire instead of lifting it (``check_rise``: an input error).
 """
@@ -41,6 +45,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from cosim.errors import InputError
@@ -187,21 +192,42 @@ class RoadPads:
             for tr, env in zip(tracks, envelopes, strict=True):
                 w, beta = effective_profile(fine, height[tr], env)
                 profiles.append((w[::n], beta[::n]))
-        #: per wheel the road height (m) and slope (-) it reads, on the grid
-        self._height = [h.tolist() for h, _ in profiles]
-        self._slope = [sl.tolist() for _, sl in profiles]
+        #: per wheel (row) the road height (m) and slope (-) it reads, on the grid
+        self._height = np.array([h for h, _ in profiles], dtype=float)
+        self._slope = np.array([sl for _, sl in profiles], dtype=float)
+        self._wheel_ids = np.array(wheel_bodies, dtype=np.int64)
+        self._road_rows = np.zeros((0, 3)) if tire_road is None else tire_road
         cells = max(1, math.ceil(max_step_m / ROAD_GRID_M))  # grid cells a step
         for h, _ in profiles:
             check_rise(np.abs(h[cells:] - h[:-cells]).max(initial=0.0), half_z, dt, not envelopes)
 
-    def _road_at(self, wheel: int, s: float) -> tuple[float, float]:
-        u = (s - self._grid0) / ROAD_GRID_M
-        i = min(max(int(u), 0), self._grid_n)
-        f = u - i
-        h, sl = self._height[wheel], self._slope[wheel]
-        return h[i] + f * (h[i + 1] - h[i]), sl[i] + f * (sl[i + 1] - sl[i])
-
     def place(self, lead: float, radius: float) -> None:
+        """Each pad under its tire as ``place_reference`` places it, in one compiled call
+        (``_place_pads``; the reference's Python costs a third of the car's ``mj_step``)."""
+        _place_pads(
+            self._xpos,
+            self._pos,
+            self._quat,
+            self._road_rows,
+            self._wheel_ids,
+            self._height,
+            self._slope,
+            self._grid0,
+            self._grid_n,
+            self._x0,
+            self._half,
+            self._effective,
+            lead,
+            radius,
+        )
+
+    def _road_at(self, wheel: int, s: float) -> tuple[float, float]:
+        """The reference's road read: ``_road_at`` as plain Python."""
+        h, sl = self._height[wheel], self._slope[wheel]
+        height, slope = _road_at.py_func(h, sl, self._grid0, self._grid_n, s)
+        return float(height), float(slope)
+
+    def place_reference(self, lead: float, radius: float) -> None:
         """Each pad under its tire: the wheel centre's x (``xpos``, of the previous position
         stage) plus ``lead`` (m), the contact point ``radius`` (m) below it normal to the road.
         An effective road (``envelopes``) is the plane of height ``w`` and slope ``beta`` at
@@ -227,9 +253,49 @@ class RoadPads:
             pads[i][0] = x + reach + half * sin_t
             pads[i][1] = float(xpos[body][1])
             pads[i][2] = height - half * cos_t
-            half_angle = -0.5 * np.arctan(slope)
-            quats[i][0] = np.cos(half_angle)
-            quats[i][2] = np.sin(half_angle)
+            half_angle = -0.5 * math.atan(slope)
+            quats[i][0] = math.cos(half_angle)
+            quats[i][2] = math.sin(half_angle)
             if tire_road is not None:
                 tire_road[i][0] = height
                 tire_road[i][2] = slope
+
+
+@numba.njit(cache=True)
+def _road_at(height, slope, grid0, grid_n, s):
+    """The road ``height`` and ``slope`` (one wheel's grid rows) read linearly at distance
+    ``s`` (m), held at the grid's ends."""
+    u = (s - grid0) / ROAD_GRID_M
+    i = min(max(int(u), 0), grid_n)
+    f = u - i
+    return (
+        height[i] + f * (height[i + 1] - height[i]),
+        slope[i] + f * (slope[i + 1] - slope[i]),
+    )
+
+
+@numba.njit(cache=True)
+def _place_pads(xpos, pads, quats, tire_road, wheels, height, slope, grid0, grid_n, x0, half,
+                effective, lead, radius):  # fmt: skip
+    """``RoadPads.place_reference``'s loop over the wheels, compiled (the same arithmetic in
+    the same order); ``tire_road`` has no rows when the tires take no road."""
+    for i in range(wheels.shape[0]):
+        body = wheels[i]
+        x = xpos[body, 0] + lead
+        s = x - x0
+        road_height, road_slope = _road_at(height[i], slope[i], grid0, grid_n, s)
+        sin_t = road_slope / (1.0 + road_slope * road_slope) ** 0.5
+        cos_t = 1.0 / (1.0 + road_slope * road_slope) ** 0.5
+        reach = 0.0
+        if not effective:
+            reach = radius * sin_t
+            road_height, road_slope = _road_at(height[i], slope[i], grid0, grid_n, s + reach)
+        pads[i, 0] = x + reach + half * sin_t
+        pads[i, 1] = xpos[body, 1]
+        pads[i, 2] = road_height - half * cos_t
+        half_angle = -0.5 * math.atan(road_slope)
+        quats[i, 0] = math.cos(half_angle)
+        quats[i, 2] = math.sin(half_angle)
+        if tire_road.shape[0] > 0:
+            tire_road[i, 0] = road_height
+            tire_road[i, 2] = road_slope
