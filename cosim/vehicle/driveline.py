@@ -43,8 +43,9 @@ class Driveline:
         self._spin_joints = [mujoco.mj_name2id(model, joint, f"spin_{c}") for c in CORNERS]
         self._wheels = [int(model.jnt_bodyid[j]) for j in self._spin_joints]
         self._chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
-        self._axle_index = [AXLES.index(axle(c)) for c in CORNERS]
-        self._data = data
+        #: per wheel: its axle (``AXLES`` index) and its side of the differential (0 left)
+        self._slots = [(AXLES.index(axle(c)), 0 if c.endswith("l") else 1) for c in CORNERS]
+        self._xaxis, self._xfrc = data.xaxis, data.xfrc_applied
         self._joint_ids = np.array(self._spin_joints, dtype=np.int64)
         self._wheel_ids = np.array(self._wheels, dtype=np.int64)
         self._torques = np.zeros(len(CORNERS))
@@ -54,14 +55,10 @@ class Driveline:
     def apply(self, axle_torques) -> None:
         """Apply ``axle_torques`` (N m, per axle, positive driving forward) through the
         differentials: each wheel's torque about its spin axis, minus their sum on the chassis."""
-        d = self._data
         shares = [open_differential(t) for t in axle_torques]
-        torques = [
-            shares[a][0 if c.endswith("l") else 1]
-            for c, a in zip(CORNERS, self._axle_index, strict=True)
-        ]
+        torques = [shares[a][side] for a, side in self._slots]
         self._torques[:] = torques
-        _apply_couples(d.xaxis, d.xfrc_applied, self._joint_ids, self._wheel_ids, self._chassis,
+        _apply_couples(self._xaxis, self._xfrc, self._joint_ids, self._wheel_ids, self._chassis,
                        self._torques)  # fmt: skip
         self.halfshaft_torques = torques
 
