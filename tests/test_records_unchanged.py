@@ -1,8 +1,9 @@
 """Every built-in scenario computes what it computed when the fingerprints were written.
 
 A restructuring (moving code between modules, new interfaces) must leave every record unchanged.
-The tolerance, 1e-7 of each column's RMS, is far above the last bits a different BLAS kernel
-can change over 1.5 s and far below any change of model, step or controller.
+The tolerance, 1e-6 of each column's RMS, is above what other BLAS and libm kernels change over
+1.5 s (on another x86-64 CPU the closed-loop lane change's last accelerations moved by 1.1e-7 of
+their RMS) and far below any change of model, step or controller.
 """
 
 import json
@@ -14,7 +15,7 @@ from cosim import scenario
 from tests.records_fingerprint import DATA, fingerprint, record_columns
 
 EXPECTED = json.loads(DATA.read_text())
-RTOL = 1e-7
+RTOL = 1e-6
 
 
 def test_every_builtin_scenario_has_a_fingerprint():
