@@ -169,3 +169,28 @@ def test_multibody_lqr_scenario_beats_passive_on_heave_acceleration(tmp_path):
     lqr, passive = runs["multibody-lqr-iso-c-50kmh"], runs["multibody-passive-iso-c-50kmh"]
     assert lqr["status"] == "ok"
     assert lqr["heave_acc_rms"] < 0.97 * passive["heave_acc_rms"]
+
+
+def test_output_feedback_with_every_state_measured_is_the_riccati_gain():
+    """Measuring every state, the best static feedback for any initial state is the LQR gain,
+    so ``output_feedback_gain`` (L-BFGS, then Newton) must land on ``control.lqr``'s gain from a
+    zero start: a quarter car (250 kg body, 40 kg wheel, 16 kN/m, 1 kN s/m, 160 kN/m tire)."""
+    import control
+
+    from cosim.analysis.lqr_design import output_feedback_gain
+
+    m_s, m_u, k_s, c_s, k_t = 250.0, 40.0, 16e3, 1e3, 160e3
+    mass = np.diag([m_s, m_u])
+    stiffness = np.array([[k_s, -k_s], [-k_s, k_s + k_t]])
+    damping = np.array([[c_s, -c_s], [-c_s, c_s]])
+    a = np.block([[np.zeros((2, 2)), np.eye(2)],
+                  [-np.linalg.solve(mass, stiffness), -np.linalg.solve(mass, damping)]])  # fmt: skip
+    b = np.array([[0.0], [0.0], [1.0 / m_s], [-1.0 / m_u]])
+    sys = control.ss(a, b, np.eye(4), np.zeros((4, 1)), inputs=["act_force"])
+    weights = {"state_weight": 1e6, "control_weight": 1e-2}
+    want, _, _ = control.lqr(a, b, np.diag([1e6, 1e6, 0.0, 0.0]), 1e-2 * np.eye(1))
+
+    gain, summary = output_feedback_gain(sys, 4, [np.zeros((1, 4))], **weights)
+    np.testing.assert_allclose(gain, want, rtol=1e-7, atol=1e-9 * np.abs(want).max())
+    assert summary["newton_steps"] >= 1
+    assert summary["gradient_max"] < 1e-9 * summary["cost"]

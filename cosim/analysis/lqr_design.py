@@ -42,10 +42,11 @@ controller measures (``reduce_to_twin_states``), by modal truncation in measured
 The gain (``design_on_linearisation``): the full-state LQR of the 7-mode model, refined to the
 LQR-optimal *static output feedback* ``u = -K x_r`` on the augmented model
 (``output_feedback_gain``: same weights, cost averaged over unit initial states, L-BFGS on the
-Levine-Athans gradient). The refinement is needed: the sway and yaw modes show in the roll
-measurements (the CG sits above the contact patches), and on Ref A's multibody car the
-7-mode full-state gain drives the yaw mode unstable on the full linearisation (about +0.045 1/s)
-while the refined gain, about 7 % from it, keeps every mode stable (the surge drift aside).
+Levine-Athans gradient, then Newton steps to the stationary point). The refinement is needed:
+the sway and yaw modes show in the roll measurements (the CG sits above the contact patches),
+and on Ref A's multibody car the 7-mode full-state gain drives the yaw mode unstable on the full
+linearisation (about +0.045 1/s) while the refined gain, about 6 % from it, keeps every mode
+stable (the surge drift aside).
 The closed loop of the applied gain on the full 88-state linearisation (``closed_loop``) is the
 check, which ``cosim compare`` reports next to the twin-designed gain's.
 
@@ -170,6 +171,14 @@ def reduce_to_twin_states(lin, lumped: LumpedModel) -> ReducedModel:
     )
 
 
+#: Newton steps of ``output_feedback_gain`` after L-BFGS, at most; it stops once a step changes
+#: no gain entry by more than ``NEWTON_STEP_RTOL`` of the largest
+NEWTON_STEPS = 8
+NEWTON_STEP_RTOL = 1e-10
+#: central-difference step of the Hessian, relative to the largest gain entry
+HESSIAN_STEP = 1e-6
+
+
 def output_feedback_gain(
     sys: control.StateSpace,
     n_measured: int,
@@ -182,8 +191,16 @@ def output_feedback_gain(
     remaining states cannot be read): minimises ``J(K) = trace(P)``, the LQR cost averaged over
     unit initial states (``X0 = I``), with ``(A - B K C_y)' P + P (A - B K C_y) + Q_K = 0``, by
     L-BFGS on the exact gradient ``2 (R K C_y - B' P - N') L C_y'`` (Levine and Athans, 1970;
-    ``L`` the closed-loop state covariance from ``X0``). Starts from the first of ``start`` that
-    stabilises ``sys``; returns the gain and a summary (cost at start and end, iterations)."""
+    ``L`` the closed-loop state covariance from ``X0``), then Newton's method on that gradient
+    (``_newton_polish``). Starts from the first of ``start`` that stabilises ``sys``; returns
+    the gain and a summary (cost at start and end, L-BFGS iterations, Newton steps, the largest
+    gradient entry at the end).
+
+    The cost is flat along some gains (its Hessian's smallest eigenvalue is about 1e-6 of its
+    largest on the multibody car): L-BFGS stops on the cost's relative decrease about a percent
+    of the gain short of the optimum, where its last iterates depend on the last bits of the
+    arithmetic (another CPU's BLAS). The Newton steps converge quadratically to the stationary
+    point, which the linearisation alone fixes."""
     from scipy.optimize import minimize
 
     a, b, q, r, n = cost_matrices(
@@ -211,7 +228,43 @@ def output_feedback_gain(
     else:
         raise ValueError("output feedback: no starting gain stabilises the reduced model")
     res = minimize(cost, np.ravel(k0), jac=True, method="L-BFGS-B", options={"maxiter": 5000})
-    return res.x.reshape(shape), {"cost_start": j0, "cost": float(res.fun), "iterations": res.nit}
+    k_flat, steps = _newton_polish(cost, res.x)
+    j, grad = cost(k_flat)
+    return k_flat.reshape(shape), {
+        "cost_start": j0,
+        "cost": j,
+        "iterations": res.nit,
+        "newton_steps": steps,
+        "gradient_max": float(np.abs(grad).max()),
+    }
+
+
+def _newton_polish(cost, k_flat: np.ndarray) -> tuple[np.ndarray, int]:
+    """Newton's method from ``k_flat`` on the gradient of ``cost`` (``(J, dJ/dK)``), its Hessian
+    by central differences of the gradient (step ``HESSIAN_STEP``), at most ``NEWTON_STEPS``;
+    a step is taken only where the Hessian is positive definite and the cost stays finite (a
+    stabilising gain). Returns the gain and the number of steps taken."""
+    k = np.array(k_flat, dtype=float)
+    for step in range(NEWTON_STEPS):
+        _, grad = cost(k)
+        h = HESSIAN_STEP * max(1.0, float(np.abs(k).max()))
+        hessian = np.empty((k.size, k.size))
+        for j in range(k.size):
+            e = np.zeros_like(k)
+            e[j] = h
+            hessian[:, j] = (cost(k + e)[1] - cost(k - e)[1]) / (2.0 * h)
+        hessian = 0.5 * (hessian + hessian.T)
+        try:
+            factor = linalg.cho_factor(hessian)
+        except linalg.LinAlgError:  # not positive definite: not near a minimum
+            return k, step
+        delta = -linalg.cho_solve(factor, grad)
+        if not np.isfinite(cost(k + delta)[0]):
+            return k, step
+        k += delta
+        if np.abs(delta).max() <= NEWTON_STEP_RTOL * np.abs(k).max():
+            return k, step + 1
+    return k, NEWTON_STEPS
 
 
 @dataclass(frozen=True)
