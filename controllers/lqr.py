@@ -129,6 +129,12 @@ class LQR:
         self._travel_scale = schedule_travel
         self.monitor = [0.0]
 
+    @property
+    def gain(self) -> np.ndarray:
+        """``K`` (n_forces x n_states, rows in ``commands`` order, columns in the state order of
+        ``measurements``); with a schedule, the first gain (at zero travel)."""
+        return np.array(self._gains[0])
+
     def reset(self) -> None:
         self.monitor = [0.0]
 

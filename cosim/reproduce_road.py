@@ -16,7 +16,9 @@ its figures ``R_<name>.png``:
 - ``cleat``: a 20 mm x 50 mm cleat at 30 km/h under the front-left tire, tandem-cam enveloping
   against the point contact (the road pads' ``[multibody.tire.enveloping]``);
 - ``lane_change``: the ISO 3888-2 lane change at 60 km/h, passive and active
-  (``LANE_CHANGES``): roll, tire loads, actuator forces.
+  (``LANE_CHANGES``): roll, tire loads, actuator forces;
+- ``lqr_roll``: per axle, the roll stiffness the LQR's gain adds to the suspension's
+  (``roll_gradient.feedback_roll_stiffness``): why the LQR car rolls further.
 
 Conventions: lateral acceleration, steering and roll are signed so that they are positive in
 the turn's own direction (left turn: a_y to the left, steering-wheel angle to the left, body
@@ -39,6 +41,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from cosim.analysis import roll_gradient  # noqa: E402
 from cosim.params import load_params  # noqa: E402
 from cosim.paths import params_dir  # noqa: E402
 from cosim.run import build, execute  # noqa: E402
@@ -363,13 +366,15 @@ def footprint_size(sim) -> tuple[float, float]:
     return float(m.geom_size[box][0]), max(2.0 * float(m.geom_size[box][1]), tires)
 
 
-def lane_change(out: Path, quick: bool) -> RoadTable:
+def lane_change(out: Path, quick: bool) -> list[RoadTable]:
     """The lane change at 60 km/h per controller of ``LANE_CHANGES`` (quick: passive only):
     how the run ended (a car that spins or rolls over stops the run: its status and time), the
     footprint's smallest clearance to the lane limits (``DoubleLaneChange.clearance``, negative:
     cones hit), max |roll|, the lowest tire load and the largest |actuator force| over the run;
-    the figure draws the CG's path with the cones."""
-    table = []
+    the figure draws the CG's path with the cones. With the LQR, also ``lqr_roll``: per axle the
+    roll stiffness its gain's roll column adds (``roll_gradient.feedback_roll_stiffness``)
+    beside the suspension's."""
+    table, tables = [], []
     fig, (ax_path, ax_roll) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     for label, name in LANE_CHANGES[:1] if quick else LANE_CHANGES:
         scenario, source = load(name, [])
@@ -387,6 +392,8 @@ def lane_change(out: Path, quick: bool) -> RoadTable:
                       _yes(c["x"][-1] > track.lanes[-1].x_end), track.clearance(corners),
                       float(np.degrees(np.abs(c["roll"]).max())), float(np.min(loads)),
                       float(max(forces))])  # fmt: skip
+        if label == "LQR":
+            tables.append(_lqr_roll(sim))
         ax_path.plot(c["x"], c["y"], label=label)
         ax_roll.plot(c["x"], np.degrees(c["roll"]), label=label)
     cones = track.cones()
@@ -400,7 +407,26 @@ def lane_change(out: Path, quick: bool) -> RoadTable:
     columns = ["controller", "speed (km/h)", "run", "run ends at (s)", "through the track",
                "smallest clearance to the lane limits (m)", "max |roll| (deg)",
                "min tire load (N)", "max |actuator force| (N)"]  # fmt: skip
-    return "lane_change", columns, table
+    return [("lane_change", columns, table), *tables]
+
+
+def _lqr_roll(sim) -> RoadTable:
+    """Per axle: the suspension's roll stiffness at the wheel centres (wheel rates and bar, K&C
+    at design) and what the LQR's gain adds to it."""
+    suspension = roll_gradient.predicted(sim.params).suspension_roll_stiffness
+    added = roll_gradient.feedback_roll_stiffness(
+        sim.controller.gain, sim.controller.measurements, sim.params
+    )
+    rows = [[a, suspension[a], added[a], 100.0 * added[a] / suspension[a]] for a in suspension]
+    rows.append(["car", sum(suspension.values()), sum(added.values()),
+                 100.0 * sum(added.values()) / sum(suspension.values())])  # fmt: skip
+    columns = [
+        "axle",
+        "suspension roll stiffness (N m/rad)",
+        "added by the LQR's roll feedback (N m/rad)",
+        "added (% of the suspension's)",
+    ]
+    return "lqr_roll", columns, rows
 
 
 def _yes(ok) -> str:
@@ -417,7 +443,8 @@ def study(out: Path, quick: bool) -> list[RoadTable]:
     """Every part of the study."""
     return [
         *circle(out, quick),
-        *(part(out, quick) for part in (straight, braking, cleat, lane_change)),
+        *(part(out, quick) for part in (straight, braking, cleat)),
+        *lane_change(out, quick),
     ]
 
 
@@ -524,4 +551,23 @@ def _notes_lane_change(t, g) -> str:
 
     return f"""Through the ISO 3888-2 double lane change at {g(rows[0]["speed (km/h)"])} km/h on a
 flat road (lane_change table; the figure draws the CG's path and the cones):
-{"; ".join(case(r) for r in rows)}."""
+{"; ".join(case(r) for r in rows)}.{_notes_lqr_roll(t, g) if "lqr_roll" in t else ""}"""
+
+
+def _notes_lqr_roll(t, g) -> str:
+    axles = {r["axle"]: r for r in t["lqr_roll"]}
+    added, share = "added by the LQR's roll feedback (N m/rad)", "added (% of the suspension's)"
+    suspension = "suspension roll stiffness (N m/rad)"
+
+    def each(axle: str) -> str:
+        r = axles[axle]
+        return f"{g(r[added] / 1e3)} kN m/rad {axle} against {g(r[suspension] / 1e3)}"
+
+    roll = {r["controller"]: r["max |roll| (deg)"] for r in t["lane_change"]}
+    return f""" The LQR is designed for ride on the four-post rig (its cost weighs the body's
+accelerations, travel, tire loads and forces, not the roll angle, and the rig has no lateral
+acceleration): its roll feedback softens the roll mode. With every other state at rest its
+forces per rad of roll put {each("front")} and {each("rear")} of the suspension's on the body
+(lqr_roll table), {g(axles["car"][share])} % of the suspension's roll stiffness in all, so the
+body rolls {g(roll["LQR"] / roll["passive"])} times as far as the passive car's in the lane
+change. A controller for road driving needs a weight on the roll angle."""

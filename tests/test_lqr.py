@@ -183,8 +183,8 @@ def test_output_feedback_with_every_state_measured_is_the_riccati_gain():
     mass = np.diag([m_s, m_u])
     stiffness = np.array([[k_s, -k_s], [-k_s, k_s + k_t]])
     damping = np.array([[c_s, -c_s], [-c_s, c_s]])
-    a = np.block([[np.zeros((2, 2)), np.eye(2)],
-                  [-np.linalg.solve(mass, stiffness), -np.linalg.solve(mass, damping)]])  # fmt: skip
+    acceleration = [-np.linalg.solve(mass, stiffness), -np.linalg.solve(mass, damping)]
+    a = np.block([[np.zeros((2, 2)), np.eye(2)], acceleration])
     b = np.array([[0.0], [0.0], [1.0 / m_s], [-1.0 / m_u]])
     sys = control.ss(a, b, np.eye(4), np.zeros((4, 1)), inputs=["act_force"])
     weights = {"state_weight": 1e6, "control_weight": 1e-2}

@@ -210,3 +210,21 @@ def test_the_driver_needs_the_steering_rack():
     sc, src = scenario.load(CIRCLE, ["vehicle.params=multibody_ref_a", "sim.duration=0.01"])
     with pytest.raises(InputError, match="steering"):
         run.build(sc, src)
+
+
+def test_feedback_roll_stiffness_of_an_active_roll_moment_law():
+    """A gain that demands a roll moment -k_axle * phi from each axle as forces -/+ k/t * phi at
+    its left/right wheel centres (track t, nothing from the other states) adds k_axle of roll
+    stiffness per axle, positive restoring; the opposite signs soften by as much."""
+    params = load_params("multibody_road")
+    mb = params.tables["multibody"]
+    states = ["heave", "roll", "pitch"]
+    k = {"front": 30e3, "rear": 12e3}  # N m/rad
+    gain = np.zeros((4, len(states)))
+    for row, corner in enumerate(("fl", "fr", "rl", "rr")):
+        a = "front" if corner[0] == "f" else "rear"
+        track = 2.0 * abs(mb[a]["wheel_centre"][1])
+        gain[row, 1] = (1.0 if corner[1] == "l" else -1.0) * k[a] / track
+    assert roll_gradient.feedback_roll_stiffness(gain, states, params) == pytest.approx(k)
+    softening = roll_gradient.feedback_roll_stiffness(-gain, states, params)
+    assert softening == pytest.approx({a: -v for a, v in k.items()})

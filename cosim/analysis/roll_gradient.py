@@ -43,7 +43,7 @@ import numpy as np
 from cosim.kinematics import N_POSES, corner_sweep
 from cosim.params import ParameterSet
 from cosim.twin import GRAVITY
-from cosim.vehicle.geometry import AXLES
+from cosim.vehicle.geometry import AXLES, CORNERS, axle
 from cosim.vehicle.strut_elements import anti_roll_bar
 
 #: the corner of each axle the K&C sweep runs (the right side mirrors the left)
@@ -53,6 +53,7 @@ SWEPT = {"front": "fl", "rear": "rl"}
 @dataclass(frozen=True)
 class RollPrediction:
     roll_stiffness: dict[str, float]  # N m/rad per axle, tires in series
+    suspension_roll_stiffness: dict[str, float]  # N m/rad per axle at the wheel centres (no tires)
     roll_centre_height: dict[str, float]  # m above the ground per axle, at design
     roll_arm: float  # m, CG height above the roll axis at the CG
     sprung_mass: float  # kg
@@ -62,7 +63,7 @@ class RollPrediction:
 def predicted(params: ParameterSet) -> RollPrediction:
     """The roll gradient of ``params``' multibody car from its K&C (module docstring)."""
     mb = params.tables["multibody"]
-    stiffness, centre = {}, {}
+    stiffness, suspension, centre = {}, {}, {}
     mid = N_POSES // 2
     for a in AXLES:
         sweep = corner_sweep(params, SWEPT[a])
@@ -70,6 +71,7 @@ def predicted(params: ParameterSet) -> RollPrediction:
         wheel = float(sweep["wheel_rate_Npm"][mid]) + (bar.roll_rate if bar else 0.0)
         tire = params[f"tire_rate_{a}"]
         track = 2.0 * abs(mb[a]["wheel_centre"][1])
+        suspension[a] = wheel * track**2 / 2.0
         stiffness[a] = wheel * tire / (wheel + tire) * track**2 / 2.0
         centre[a] = float(sweep["roll_centre_mm"][mid]) / 1e3
     a_front = mb["front"]["wheel_centre"][0]
@@ -79,7 +81,26 @@ def predicted(params: ParameterSet) -> RollPrediction:
     mass = params["sprung_mass"]
     moment = mass * GRAVITY * arm
     gradient = moment / (sum(stiffness.values()) - moment)
-    return RollPrediction(stiffness, centre, arm, mass, math.degrees(gradient))
+    return RollPrediction(stiffness, suspension, centre, arm, mass, math.degrees(gradient))
+
+
+def feedback_roll_stiffness(
+    gain: np.ndarray, states: list[str], params: ParameterSet
+) -> dict[str, float]:
+    """Per axle, the roll stiffness (N m/rad, positive restoring) that a state-feedback gain's
+    roll column puts on the body: forces ``-K[:, roll] * phi`` at the wheel centres (rows in
+    ``CORNERS`` order, positive pushing the body up), their moment about the body's x axis per
+    rad of ``phi`` (right side down positive) with every other state at zero:
+    ``sum_c K[c, roll] y_c`` over the axle's corners, ``y_c`` the wheel centre's lateral
+    position (left positive)."""
+    roll = list(states).index("roll")
+    mb = params.tables["multibody"]
+    out = dict.fromkeys(AXLES, 0.0)
+    for row, corner in zip(gain, CORNERS, strict=True):
+        a = axle(corner)
+        y = abs(mb[a]["wheel_centre"][1]) * (1.0 if corner.endswith("l") else -1.0)
+        out[a] += float(row[roll]) * y
+    return out
 
 
 def measured(lateral_acceleration, roll) -> float:
