@@ -414,8 +414,9 @@ def _lqr_roll(sim) -> RoadTable:
     """Per axle: the suspension's roll stiffness at the wheel centres (wheel rates and bar, K&C
     at design) and what the LQR's gain adds to it."""
     suspension = roll_gradient.predicted(sim.params).suspension_roll_stiffness
+    lqr = sim.controller
     added = roll_gradient.feedback_roll_stiffness(
-        sim.controller.gain, sim.controller.measurements, sim.params
+        lqr.gain, lqr.measurements, lqr.commands, sim.params
     )
     rows = [[a, suspension[a], added[a], 100.0 * added[a] / suspension[a]] for a in suspension]
     rows.append(["car", sum(suspension.values()), sum(added.values()),

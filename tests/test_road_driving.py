@@ -220,11 +220,18 @@ def test_feedback_roll_stiffness_of_an_active_roll_moment_law():
     mb = params.tables["multibody"]
     states = ["heave", "roll", "pitch"]
     k = {"front": 30e3, "rear": 12e3}  # N m/rad
+    corners = ("rr", "fl", "rl", "fr")  # any order: the rows follow the commands
+    commands = [f"act_demand_{c}" for c in corners]
     gain = np.zeros((4, len(states)))
-    for row, corner in enumerate(("fl", "fr", "rl", "rr")):
+    for row, corner in enumerate(corners):
         a = "front" if corner[0] == "f" else "rear"
         track = 2.0 * abs(mb[a]["wheel_centre"][1])
         gain[row, 1] = (1.0 if corner[1] == "l" else -1.0) * k[a] / track
-    assert roll_gradient.feedback_roll_stiffness(gain, states, params) == pytest.approx(k)
-    softening = roll_gradient.feedback_roll_stiffness(-gain, states, params)
+    added = roll_gradient.feedback_roll_stiffness(gain, states, commands, params)
+    assert added == pytest.approx(k)
+    softening = roll_gradient.feedback_roll_stiffness(-gain, states, commands, params)
     assert softening == pytest.approx({a: -v for a, v in k.items()})
+    with pytest.raises(ValueError, match="act_demand_seat"):
+        roll_gradient.feedback_roll_stiffness(
+            np.zeros((1, len(states))), states, ["act_demand_seat"], params
+        )

@@ -85,18 +85,21 @@ def predicted(params: ParameterSet) -> RollPrediction:
 
 
 def feedback_roll_stiffness(
-    gain: np.ndarray, states: list[str], params: ParameterSet
+    gain: np.ndarray, states: list[str], commands: list[str], params: ParameterSet
 ) -> dict[str, float]:
     """Per axle, the roll stiffness (N m/rad, positive restoring) that a state-feedback gain's
-    roll column puts on the body: forces ``-K[:, roll] * phi`` at the wheel centres (rows in
-    ``CORNERS`` order, positive pushing the body up), their moment about the body's x axis per
-    rad of ``phi`` (right side down positive) with every other state at zero:
-    ``sum_c K[c, roll] y_c`` over the axle's corners, ``y_c`` the wheel centre's lateral
+    roll column puts on the body: forces ``-K[:, roll] * phi`` at the wheel centres (a row per
+    command, each named ``<force>_<corner>``, positive pushing the body up), their moment about
+    the body's x axis per rad of ``phi`` (right side down positive) with every other state at
+    zero: ``sum_c K[c, roll] y_c`` over the axle's corners, ``y_c`` the wheel centre's lateral
     position (left positive)."""
     roll = list(states).index("roll")
     mb = params.tables["multibody"]
     out = dict.fromkeys(AXLES, 0.0)
-    for row, corner in zip(gain, CORNERS, strict=True):
+    for row, command in zip(gain, commands, strict=True):
+        corner = command.rsplit("_", 1)[-1]
+        if corner not in CORNERS:
+            raise ValueError(f"{command}: not a force at a wheel corner ({', '.join(CORNERS)})")
         a = axle(corner)
         y = abs(mb[a]["wheel_centre"][1]) * (1.0 if corner.endswith("l") else -1.0)
         out[a] += float(row[roll]) * y
