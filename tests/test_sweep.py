@@ -558,12 +558,16 @@ def test_an_external_scheduler_gives_the_local_cluster_results(tmp_path, cluster
 
 @pytest.mark.slow
 def test_ctrl_c_on_the_default_local_cluster_leaves_no_worker_behind(tmp_path):
-    """SIGINT to the whole process group, as a terminal's Ctrl-C sends it."""
-    spec_path = _long_runs(tmp_path, 8, 10.0)
+    """SIGINT to the whole process group, as a terminal's Ctrl-C sends it, once the first row
+    is written (the file after every row: with the default flush interval, the first file can
+    already hold every run)."""
+    spec_path = _long_runs(tmp_path, 8, 20.0)
     out = tmp_path / "out"
     code = textwrap.dedent(f"""
         import sys
+        import cosim.sweep
         from cosim.sweep import SweepInterrupted, run_sweep
+        cosim.sweep._FLUSH_SECONDS = 0.0
         try:
             run_sweep({str(spec_path)!r}, {str(out)!r}, workers=1, progress=False)
         except SweepInterrupted as exc:
